@@ -1,0 +1,200 @@
+// Contact construction. Parallel work is split into a fixed number of strips of cell rows that
+// depends only on the grid, never on the thread count; results are concatenated in strip order.
+#include "engine/contacts.hpp"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+
+namespace gg {
+
+double WarmStart::lookup(int32_t i, int32_t j) const {
+  if (static_cast<std::size_t>(i) + 1 >= start.size()) return 0.0;
+  for (uint32_t k = start[i]; k < start[i + 1]; ++k)
+    if (partner[k] == j) return p[k];
+  return 0.0;
+}
+
+void WarmStart::store(std::span<const ContactRow> rows, std::size_t n_grains) {
+  start.assign(n_grains + 1, 0);
+  for (const ContactRow &r : rows) ++start[r.i + 1];
+  for (std::size_t i = 0; i < n_grains; ++i) start[i + 1] += start[i];
+  partner.resize(rows.size());
+  p.resize(rows.size());
+  std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+  for (const ContactRow &r : rows) {
+    uint32_t k = fill[r.i]++;
+    partner[k] = r.j;
+    p[k] = r.p;
+  }
+}
+
+void WarmStart::permute(std::span<const uint32_t> order) {
+  if (start.empty()) return;
+  const std::size_t n = order.size();
+  std::vector<int32_t> new_of_old(n);
+  for (std::size_t k = 0; k < n; ++k) new_of_old[order[k]] = static_cast<int32_t>(k);
+  // Re-key every stored pair by its new indices, keeping i < j for grain pairs.
+  std::vector<ContactRow> rows;
+  rows.reserve(partner.size());
+  for (std::size_t i = 0; i < n; ++i)
+    for (uint32_t k = start[i]; k < start[i + 1]; ++k) {
+      int32_t a = new_of_old[i], b = partner[k] >= 0 ? new_of_old[partner[k]] : partner[k];
+      if (b >= 0 && b < a) std::swap(a, b);
+      rows.push_back({a, b, 0, 0, 0, 0, p[k]});
+    }
+  store(rows, n);
+}
+
+void binGrains(const Grains &g, const CellBox &box, double side_min, CellList &c) {
+  c.nx = std::max(1, static_cast<int>(box.width / side_min));
+  c.ny = std::max(1, static_cast<int>(box.height / side_min));
+  c.sx = box.width / c.nx;
+  c.sy = box.height / c.ny;
+  const std::size_t n = g.size(), n_cells = static_cast<std::size_t>(c.nx) * c.ny;
+  c.cell_of.resize(n);
+  c.cell_start.assign(n_cells + 1, 0);
+  const double isx = 1.0 / c.sx, isy = 1.0 / c.sy;
+  for (std::size_t i = 0; i < n; ++i) {
+    // Grains outside the box (walls off, or a fault) are binned into the edge cells.
+    int cx = std::clamp(static_cast<int>(std::floor(g.x[i].x * isx)), 0, c.nx - 1);
+    int cy = std::clamp(static_cast<int>(std::floor(g.x[i].y * isy)), 0, c.ny - 1);
+    c.cell_of[i] = static_cast<uint32_t>(cy * c.nx + cx);
+    ++c.cell_start[c.cell_of[i] + 1];
+  }
+  for (std::size_t k = 0; k < n_cells; ++k) c.cell_start[k + 1] += c.cell_start[k];
+  c.grains.resize(n);
+  std::vector<uint32_t> fill(c.cell_start.begin(), c.cell_start.end() - 1);
+  for (std::size_t i = 0; i < n; ++i) c.grains[fill[c.cell_of[i]]++] = static_cast<uint32_t>(i);
+}
+
+namespace {
+
+// Builds the row of a candidate pair or wall, or returns false if it is not active.
+struct RowMaker {
+  const Grains &g;
+  const DetectParams &prm;
+  const WarmStart &warm;
+  double inv_h;
+
+  bool activate(double gap, double u, double &bias) const {
+    if (gap >= prm.margin || gap + prm.gamma * prm.h * u > 0.0) return false;
+    bias = gap > 0.0 ? gap * inv_h : prm.restitution * std::min(u, 0.0);
+    return true;
+  }
+  void pair(uint32_t a, uint32_t b, std::vector<ContactRow> &out) const {
+    int32_t i = static_cast<int32_t>(std::min(a, b)), j = static_cast<int32_t>(std::max(a, b));
+    Vec2 d = g.x[j] - g.x[i];
+    double dist2 = dot(d, d), reach = g.radius[i] + g.radius[j] + prm.margin;
+    if (dist2 >= reach * reach) return;
+    double dist = std::sqrt(dist2);
+    if (dist <= 0.0) return;  // coincident centres have no normal; validation refuses such input
+    Vec2 n = (1.0 / dist) * d;
+    double gap = dist - g.radius[i] - g.radius[j], u = dot(g.v[j] - g.v[i], n), bias;
+    if (!activate(gap, u, bias)) return;
+    out.push_back({i, j, static_cast<float>(n.x), static_cast<float>(n.y),
+                   static_cast<float>(1.0 / (g.inv_mass[i] + g.inv_mass[j])), static_cast<float>(bias),
+                   warm.lookup(i, j)});
+  }
+  void wall(uint32_t a, int32_t w, double gap, Vec2 n, std::vector<ContactRow> &out) const {
+    double u = -dot(g.v[a], n), bias;
+    if (!activate(gap, u, bias)) return;
+    int32_t i = static_cast<int32_t>(a);
+    out.push_back({i, w, static_cast<float>(n.x), static_cast<float>(n.y),
+                   static_cast<float>(1.0 / g.inv_mass[a]), static_cast<float>(bias), warm.lookup(i, w)});
+  }
+  void walls(uint32_t a, std::vector<ContactRow> &out) const {
+    const Vec2 x = g.x[a];
+    const double r = g.radius[a];
+    wall(a, kWallLeft, x.x - r, {-1, 0}, out);
+    wall(a, kWallRight, prm.box.width - x.x - r, {1, 0}, out);
+    wall(a, kWallBottom, x.y - r, {0, -1}, out);
+    wall(a, kWallTop, prm.box.height - x.y - r, {0, 1}, out);
+  }
+};
+
+constexpr int kRowsPerStrip = 2;
+
+}  // namespace
+
+void detectContacts(const Grains &g, const CellList &c, const DetectParams &prm, const WarmStart &warm,
+                    std::vector<ContactRow> &rows) {
+  const RowMaker make{g, prm, warm, 1.0 / prm.h};
+  const int n_strips = (c.ny + kRowsPerStrip - 1) / kRowsPerStrip;
+  std::vector<std::vector<ContactRow>> strip_rows(n_strips);
+  tbb::parallel_for(0, n_strips, [&](int s) {
+    std::vector<ContactRow> &out = strip_rows[s];
+    out.reserve(static_cast<std::size_t>(c.cell_start[std::min(c.ny, (s + 1) * kRowsPerStrip) * c.nx] -
+                                         c.cell_start[s * kRowsPerStrip * c.nx]) * 3);
+    for (int cy = s * kRowsPerStrip; cy < std::min(c.ny, (s + 1) * kRowsPerStrip); ++cy)
+      for (int cx = 0; cx < c.nx; ++cx) {
+        const int cell = cy * c.nx + cx;
+        // Forward half of the 3x3 stencil, so that each pair is found once.
+        const int nb[4][2] = {{cx + 1, cy}, {cx - 1, cy + 1}, {cx, cy + 1}, {cx + 1, cy + 1}};
+        for (uint32_t ka = c.cell_start[cell]; ka < c.cell_start[cell + 1]; ++ka) {
+          const uint32_t a = c.grains[ka];
+          if (prm.walls) make.walls(a, out);
+          for (uint32_t kb = ka + 1; kb < c.cell_start[cell + 1]; ++kb) make.pair(a, c.grains[kb], out);
+          for (const auto &q : nb) {
+            if (q[0] < 0 || q[0] >= c.nx || q[1] >= c.ny) continue;
+            const int other = q[1] * c.nx + q[0];
+            for (uint32_t kb = c.cell_start[other]; kb < c.cell_start[other + 1]; ++kb)
+              make.pair(a, c.grains[kb], out);
+          }
+        }
+      }
+  });
+  std::size_t total = 0;
+  for (const auto &s : strip_rows) total += s.size();
+  rows.resize(total);
+  std::vector<std::size_t> offset(n_strips + 1, 0);
+  for (int s = 0; s < n_strips; ++s) offset[s + 1] = offset[s] + strip_rows[s].size();
+  tbb::parallel_for(0, n_strips, [&](int s) {
+    std::copy(strip_rows[s].begin(), strip_rows[s].end(), rows.begin() + offset[s]);
+  });
+}
+
+void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max_colours, Colouring &col,
+                    std::vector<ContactRow> &scratch) {
+  max_colours = std::clamp(max_colours, 1, 64);
+  const uint64_t budget = max_colours == 64 ? ~0ull : ((1ull << max_colours) - 1);
+  std::vector<uint64_t> used(n_grains, 0);
+  std::vector<uint8_t> colour(rows.size());
+  std::vector<uint32_t> count(max_colours + 1, 0);
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const ContactRow &r = rows[k];
+    uint64_t taken = used[r.i] | (r.j >= 0 ? used[r.j] : 0);  // walls take no slot
+    uint64_t free = ~taken & budget;
+    int c = max_colours;  // overflow
+    if (free) {
+      c = std::countr_zero(free);
+      used[r.i] |= 1ull << c;
+      if (r.j >= 0) used[r.j] |= 1ull << c;
+    }
+    colour[k] = static_cast<uint8_t>(c);
+    ++count[c];
+  }
+  int n_par = 0;
+  for (int c = 0; c < max_colours; ++c)
+    if (count[c]) n_par = c + 1;
+  col.begin.assign(n_par + 2, 0);
+  for (int c = 0; c < n_par; ++c) col.begin[c + 1] = col.begin[c] + count[c];
+  col.begin[n_par + 1] = col.begin[n_par] + count[max_colours];
+  std::vector<uint32_t> fill(col.begin.begin(), col.begin.end() - 1);
+  scratch.resize(rows.size());
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    int c = colour[k] == max_colours ? n_par : colour[k];
+    scratch[fill[c]++] = rows[k];
+  }
+  rows.swap(scratch);
+}
+
+std::vector<uint32_t> spatialOrder(const Grains &g, const CellBox &box, double side) {
+  CellList c;
+  binGrains(g, box, side, c);
+  return c.grains;  // counting sort by cell, stable in the old index
+}
+
+}  // namespace gg

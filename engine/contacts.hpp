@@ -1,0 +1,81 @@
+#pragma once
+// Contact rows and their construction: cell-list detection, activation, warm start and colouring.
+// Invariants: after buildContacts the rows are in a deterministic order that depends only on the
+// grain state (never on thread count or scheduling); after colourContacts rows of one colour share
+// no grain, so a colour's rows may be solved in parallel.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "engine/grains.hpp"
+
+namespace gg {
+
+// Walls as negative partner indices. A wall has infinite mass and takes no colour slot.
+enum WallId : int32_t { kWallLeft = -1, kWallRight = -2, kWallBottom = -3, kWallTop = -4 };
+
+// One frictionless contact row, 32 bytes, as the Gauss-Seidel kernel reads it.
+// n points from grain i to partner j (for a wall: from the grain towards the wall).
+// Relative normal velocity u = (v_j - v_i).n, > 0 separating. Condition 0 <= p _|_ u + bias >= 0.
+struct ContactRow {
+  int32_t i, j;   // grain indices; j < 0 names a wall
+  float nx, ny;   // unit normal (-)
+  float w_inv;    // 1 / (1/m_i + 1/m_j) (kg)
+  float bias;     // e min(u^n, 0) when touching, g/h when open (m/s)
+  double p;       // normal impulse (N s), >= 0
+};
+static_assert(sizeof(ContactRow) == 32);
+
+// Contact rows grouped by colour: rows [begin[c], begin[c+1]) form colour c. The last range is the
+// serial overflow colour (contacts that found no free slot within the budget).
+struct Colouring {
+  std::vector<uint32_t> begin;  // n_colours + 2 entries (parallel colours, overflow, end)
+  int parallelColours() const { return begin.empty() ? 0 : static_cast<int>(begin.size()) - 2; }
+  uint32_t overflowSize() const { return begin.empty() ? 0 : begin.back() - begin[begin.size() - 2]; }
+};
+
+// Previous step's impulses keyed by pair, in compressed rows by grain i: partners and impulses of
+// grain i are at [start[i], start[i+1]).
+struct WarmStart {
+  std::vector<uint32_t> start;
+  std::vector<int32_t> partner;
+  std::vector<double> p;
+  void clear() { start.clear(); partner.clear(); p.clear(); }
+  double lookup(int32_t i, int32_t j) const;
+  // Rebuilds from solved rows.
+  void store(std::span<const ContactRow> rows, std::size_t n_grains);
+  // Renames grain indices after a reordering (new index k holds old grain order[k]).
+  void permute(std::span<const uint32_t> order);
+};
+
+// The binned grid of the cell list. Cell side >= largest diameter + margin.
+struct CellList {
+  int nx = 0, ny = 0;
+  double sx = 0, sy = 0;            // cell sides (m), each >= the side asked for
+  std::vector<uint32_t> cell_start; // nx*ny + 1
+  std::vector<uint32_t> grains;     // grain indices sorted by cell
+  std::vector<uint32_t> cell_of;    // cell of each grain (scratch)
+};
+
+struct DetectParams {
+  double h;                 // time step (s)
+  double margin;            // gap margin delta (m)
+  double restitution;       // e (-)
+  double gamma;             // activation: g + gamma h u <= 0
+  bool walls;               // detect grain-wall contacts
+  CellBox box;
+};
+
+// Bins grains (counting sort, deterministic) for a cell side >= side_min.
+void binGrains(const Grains &g, const CellBox &box, double side_min, CellList &cells);
+// Finds candidate pairs with gap < margin, activates them and writes rows with warm-started
+// impulses. Parallel over strips of cells; strips are concatenated in order (deterministic).
+void detectContacts(const Grains &g, const CellList &cells, const DetectParams &prm,
+                    const WarmStart &warm, std::vector<ContactRow> &rows);
+// Greedy colouring in row order with a per-grain bit mask; rows are permuted into colour order.
+void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max_colours,
+                    Colouring &colouring, std::vector<ContactRow> &scratch);
+// Orders grains along the cells (row-major cell index, then y, x): neighbours sit close in memory.
+std::vector<uint32_t> spatialOrder(const Grains &g, const CellBox &box, double side);
+
+}  // namespace gg

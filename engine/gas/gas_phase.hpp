@@ -1,0 +1,58 @@
+#pragma once
+// The gas phase [MODEL §2-§5]: grid, smoothing of grains onto it, the implicit pressure step and the
+// pressure force back on the grains. Exists only when the scene enables gas: a dry World holds no
+// GasPhase, so no grid is allocated and no pressure code runs. Eigen/SuiteSparse stay behind the pimpl.
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "engine/grains.hpp"
+#include "engine/scene.hpp"
+
+namespace gg {
+
+// Cell-centred grid: node (i, j) at ((i + 1/2) l, (j + 1/2) l); fields row-major, index j * nx + i.
+struct GasGrid {
+  int nx = 0, ny = 0;
+  double l = 0;      // lattice constant (m)
+  double width = 0, height = 0;  // cell (m); ny = round(height / l), walls on cell faces
+};
+
+struct PressureSolveStatus {
+  bool ok = true;           // false: the solve failed or did not converge
+  int iterations = 0;       // solver iterations (1 for a direct solve) (-)
+  double residual = 0.0;    // relative residual |b - A p| / |b| (-)
+  std::string message;      // what went wrong, when !ok
+};
+
+class GasPhase {
+ public:
+  GasPhase(const GasSettings &settings, const CellBox &box, const Grains &grains);
+  ~GasPhase();
+  GasPhase(GasPhase &&) noexcept;
+  GasPhase &operator=(GasPhase &&) noexcept;
+
+  // Stage 1: grains -> rho2, rho, rho_eff, phi, u on the grid (bilinear weights, wall fold-back).
+  void smooth(const Grains &grains);
+  // Stage 2: p^n -> p^{n+1} with conductivities from t_n; h in s.
+  PressureSolveStatus solvePressure(double h);
+  // Stage 3: v_i += h F_P,i / m_i with F_P,i = -V_i sum_k s_ik (grad p)_k / rho_eff,k.
+  void applyPressureForce(Grains &grains, double h) const;
+
+  const GasGrid &grid() const;
+  std::span<const double> rho2() const;   // 2-D solid fraction (-)
+  std::span<const double> pressure() const;  // p = P - P0 (Pa)
+  std::span<const double> ux() const;     // grain velocity field (m/s)
+  std::span<const double> uy() const;
+  std::span<double> pressureMutable();    // for tests and checkpoint restore (Pa)
+  double pBottom() const;   // mean p over the bottom grid row (Pa)
+  double pTop() const;      // mean p over the top grid row (Pa)
+  double gasMass() const;   // integral of phi P dA (Pa m^2)
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace gg

@@ -1,0 +1,151 @@
+#pragma once
+// The scene: every setting of a run, one struct per concern, each field with its default and unit.
+// Filled from a TOML file by engine/io/scene_file (which validates it in one place); the reference
+// page docs/SCENE.md lists the same fields. The engine never reads a file: it gets a Scene.
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "engine/grains.hpp"
+
+namespace gg {
+
+// Where the initial grains come from.
+enum class GrainSource {
+  Lattice,  // a loose lattice filling the bottom of the cell (fast, for tests)
+  Rain,     // physical raining in batches at random x, then settling [MODEL §8]
+  Deposit,  // geometric deposition (drop and roll to rest on two supports), then CD relaxation
+  Packing,  // a stored packing file (gasgrain pack), optionally transformed
+  List,     // an explicit list in the scene file
+};
+
+// How a stored packing is placed into the cell [MODEL §8].
+enum class PackingTransform {
+  None,       // as stored
+  Flip,       // rotate 180 deg about the cell centre: (x, y) -> (W - x, H - y)  (interface C)
+  Translate,  // move up without rotation so that the top of the packing touches the lid (interface A)
+  FlipTrim,   // remove grains above (top - trim_depth), then flip (interface B)
+};
+
+struct GrainInit {
+  double x = 0, y = 0;    // centre (m)
+  double d = 0;           // diameter (m)
+  double vx = 0, vy = 0;  // velocity (m/s)
+  int32_t label = -1;
+};
+
+struct GrainSettings {
+  GrainSource source = GrainSource::Lattice;
+  std::size_t count = 400;        // number of grains (lattice, rain, deposit) (-)
+  double d_min = 126e-6;          // smallest diameter, uniform distribution (m)
+  double d_max = 154e-6;          // largest diameter (m)
+  double density = 1050.0;        // material density rho_g (kg/m^3); polystyrene 1050, glass 2500
+  uint64_t seed = 1;              // RNG seed for diameters and raining positions (-)
+  double overlap_tolerance = 1e-3;  // largest input overlap allowed, as a fraction of the mean d (-)
+  // Lattice: square-ish lattice with this spacing as a multiple of d_max, filled bottom-up (-).
+  double lattice_spacing = 1.05;
+  // Packing file (source = packing) and its placement.
+  std::string packing_file;
+  PackingTransform transform = PackingTransform::None;
+  double trim_depth = 0.0;        // FlipTrim: depth below the free surface removed before flipping (m)
+  double remove_above = 0.0;      // crop: drop grains whose centre lies above this height (m); 0 = keep all
+  // Labels: horizontal bands of initial position, alternating 0/1, this thick (m); 0 = no labels.
+  double band_height = 0.0;
+  std::vector<GrainInit> list;    // source = list
+};
+
+struct RainSettings {
+  std::size_t batch = 200;        // grains released per batch (-)
+  double interval = 0.01;         // simulated time between batches (s)
+  double release_band = 2e-3;     // thickness of the band at the top where a batch appears (m)
+  double speed = 0.0;             // initial downward speed of released grains (m/s)
+  double rest_speed = 1e-4;       // rest criterion: max grain speed below this (m/s)
+  double max_time = 20.0;         // give up settling after this much simulated time (s)
+};
+
+struct GravitySettings {
+  bool enabled = true;
+  double g = 9.81;                // acceleration along -y (m/s^2)
+};
+
+struct WallSettings {
+  bool enabled = true;            // the four walls of the closed cell
+};
+
+enum class ContactSolverKind { Sequential, Coloured };
+
+struct ContactSettings {
+  bool enabled = true;
+  double restitution = 0.5;       // Newton normal restitution e (-), 0 <= e <= 1
+  double tolerance = 1e-4;        // relative impulse change sum|dP| / sum|P| to stop (-)
+  int max_sweeps = 2000;          // sweep cap; reaching it is reported, never silent (-)
+  ContactSolverKind solver = ContactSolverKind::Coloured;
+  double relaxation = 1.0;        // over-relaxation factor of the projected GS update (-), 0 < w < 2
+  double margin = 0.05;           // candidate gap margin delta, as a fraction of d_max (-)
+  double activation_gamma = 1.0;  // active when g + gamma h u^n <= 0 (-); 0.5 = Siconos, 0 = touching only
+  int reorder_interval = 50;      // spatially reorder grains every this many steps (-); 0 = never
+  int max_colours = 32;           // parallel colour budget before the serial overflow colour (-), <= 64
+  bool stop_on_cap = false;       // true: a solve that hits the sweep cap stops the run cleanly
+};
+
+enum class PressureSolverKind { Cholmod, Umfpack, Cg, CgLagged };
+enum class CutoffBasis { TwoD, ThreeD };
+enum class VelocityAverage { Mass, Flux };
+enum class DiameterBasis { Mean, Sauter };  // mean d, or <d^3>/<d^2>
+
+struct GasSettings {
+  bool enabled = false;
+  int nodes_across = 40;          // grid nodes across the width (-); 160 in the paper
+  double viscosity = 1.8e-5;      // gas viscosity mu (Pa s); air
+  double p0 = 101325.0;           // reference / initial absolute pressure P0 (Pa)
+  double rho2_min = 0.25;         // lower cutoff on the solid fraction (-) [MODEL §3]
+  CutoffBasis cutoff_basis = CutoffBasis::TwoD;
+  bool cutoff_in_capacity = false;
+  DiameterBasis diameter_basis = DiameterBasis::Mean;
+  VelocityAverage velocity_average = VelocityAverage::Mass;
+  PressureSolverKind solver = PressureSolverKind::Cholmod;
+  bool supernodal = false;        // cholmod: supernodal instead of simplicial factorisation
+  double tolerance = 1e-10;       // cg, cg-lagged: relative residual (-)
+  int max_iterations = 1000;      // cg, cg-lagged (-)
+  int lag = 10;                   // cg-lagged: refactorise the preconditioner every this many steps (-)
+  double theta = 1.0;             // time scheme: 1 = backward Euler; 0.6 <= theta <= 1 allowed (-)
+  bool linearised = false;        // conductivity with P0 instead of P (-)
+  // Dirichlet p = 0 (open to P0) per wall instead of the closed-wall Neumann condition.
+  bool open_left = false, open_right = false, open_bottom = false, open_top = false;
+  bool stop_on_failure = false;   // true: a failed / non-converged pressure solve stops the run
+};
+
+struct TimeSettings {
+  double h = 1e-5;                // time step (s)
+  double end = 0.05;              // end time (s)
+};
+
+enum class ColourBy { None, Label, Velocity };
+
+struct OutputSettings {
+  double series_interval = 1e-3;  // series.csv row every (s)
+  double snapshot_interval = 0.01;  // HDF5 grain (and field) snapshot every (s); 0 = none
+  std::vector<double> snapshot_times;  // extra snapshot times (s)
+  double frame_interval = 0.01;   // PNG frame every (s); 0 = none
+  int frame_width = 600;          // PNG width (px); height follows the cell's aspect
+  ColourBy colour_by = ColourBy::None;
+  double checkpoint_interval = 60.0;  // wall-clock time between checkpoints (s); 0 = none
+  double progress_interval = 2.0;     // wall-clock time between progress lines (s)
+};
+
+struct Scene {
+  std::string name = "unnamed";
+  std::string description;
+  CellBox cell;
+  GrainSettings grains;
+  RainSettings rain;
+  GravitySettings gravity;
+  WallSettings walls;
+  ContactSettings contacts;
+  GasSettings gas;
+  TimeSettings time;
+  OutputSettings output;
+};
+
+}  // namespace gg

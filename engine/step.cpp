@@ -1,0 +1,146 @@
+// One step of MODEL §7, composed at load time from the effects a scene enables. Each stage is a
+// small free function named after the physics; step() runs the composed list and times each stage.
+// Order note: detection and activation use x^n and v^n, so they run before the velocity updates
+// (gravity, pressure force); this is MODEL §7 steps 4-5 with the independent pair swapped.
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+
+#include "engine/setup.hpp"
+#include "engine/world.hpp"
+
+namespace gg {
+
+const char *stageName(Stage s) {
+  static constexpr const char *names[] = {"rain", "reorder", "smooth", "pressure", "detect", "colour",
+                                          "pressure_force", "gravity", "contact_solve", "integrate"};
+  return names[static_cast<int>(s)];
+}
+
+double StepProfile::total() const {
+  double sum = 0;
+  for (double s : seconds) sum += s;
+  return sum;
+}
+
+namespace {
+
+double cellSide(const World &w, const StepContext &ctx) { return w.d_max + ctx.detect.margin; }
+
+void rainStage(World &w, const StepContext &, StepProfile &) { releaseRainBatch(w); }
+
+void reorderStage(World &w, const StepContext &ctx, StepProfile &) {
+  const int every = w.scene.contacts.reorder_interval;
+  if (every <= 0 || w.step % every != 0) return;
+  std::vector<uint32_t> order = spatialOrder(w.grains, w.scene.cell, cellSide(w, ctx));
+  w.grains.permute(order);
+  w.contacts.warm.permute(order);
+}
+
+void smoothStage(World &w, const StepContext &, StepProfile &) { w.gas->smooth(w.grains); }
+
+void pressureStage(World &w, const StepContext &ctx, StepProfile &prof) {
+  PressureSolveStatus st = w.gas->solvePressure(ctx.h);
+  prof.pressure_iterations = st.iterations;
+  prof.pressure_ok = st.ok;
+  prof.pressure_message = st.message;
+}
+
+void detectStage(World &w, const StepContext &ctx, StepProfile &) {
+  ContactState &c = w.contacts;
+  binGrains(w.grains, w.scene.cell, cellSide(w, ctx), c.cells);
+  detectContacts(w.grains, c.cells, ctx.detect, c.warm, c.rows);
+  // Without a colour stage the rows form one serial range.
+  c.colouring.begin = {0, 0, static_cast<uint32_t>(c.rows.size())};
+}
+
+void colourStage(World &w, const StepContext &, StepProfile &) {
+  ContactState &c = w.contacts;
+  colourContacts(c.rows, w.grains.size(), w.scene.contacts.max_colours, c.colouring, c.scratch);
+}
+
+void pressureForceStage(World &w, const StepContext &ctx, StepProfile &) {
+  w.gas->applyPressureForce(w.grains, ctx.h);
+}
+
+void gravityStage(World &w, const StepContext &ctx, StepProfile &) {
+  const Vec2 dv = ctx.h * ctx.gravity;
+  Vec2 *v = w.grains.v.data();
+  tbb::parallel_for(std::size_t(0), w.grains.size(), [=](std::size_t i) { v[i] += dv; });
+}
+
+void solveContactsStage(World &w, const StepContext &ctx, StepProfile &prof) {
+  ContactState &c = w.contacts;
+  ContactSolveStats st = std::visit(
+      [&](auto &s) { return s.solve(c.rows, c.colouring, w.grains.v, w.grains.inv_mass, ctx.solve); }, c.solver);
+  prof.sweeps = st.sweeps;
+  prof.residual = st.residual;
+  prof.contacts_converged = st.converged;
+  c.warm.store(c.rows, w.grains.size());
+}
+
+void integrateStage(World &w, const StepContext &ctx, StepProfile &) {
+  const double h = ctx.h;
+  Vec2 *x = w.grains.x.data();
+  const Vec2 *v = w.grains.v.data();
+  tbb::parallel_for(std::size_t(0), w.grains.size(), [=](std::size_t i) { x[i] += h * v[i]; });
+}
+
+StepContext makeContext(const World &w) {
+  const Scene &s = w.scene;
+  StepContext ctx;
+  ctx.h = s.time.h;
+  ctx.gravity = {0.0, s.gravity.enabled ? -s.gravity.g : 0.0};
+  // The margin must also cover the fastest approach within a step, or a fast grain tunnels.
+  double vmax = 0;
+  for (const Vec2 &v : w.grains.v) vmax = std::max(vmax, dot(v, v));
+  ctx.detect = {ctx.h, std::max(s.contacts.margin * w.d_max, 2.0 * std::sqrt(vmax) * ctx.h),
+                s.contacts.restitution, s.contacts.activation_gamma, s.walls.enabled, s.cell};
+  ctx.solve = {s.contacts.tolerance, s.contacts.max_sweeps, s.contacts.relaxation};
+  return ctx;
+}
+
+}  // namespace
+
+std::vector<StageEntry> composeStep(const Scene &s) {
+  std::vector<StageEntry> p;
+  const bool contacts = s.contacts.enabled;
+  if (s.grains.source == GrainSource::Rain) p.push_back({Stage::Rain, rainStage});
+  if (contacts) p.push_back({Stage::Reorder, reorderStage});
+  if (s.gas.enabled) {
+    p.push_back({Stage::Smooth, smoothStage});
+    p.push_back({Stage::Pressure, pressureStage});
+  }
+  if (contacts) {
+    p.push_back({Stage::Detect, detectStage});
+    if (s.contacts.solver == ContactSolverKind::Coloured) p.push_back({Stage::Colour, colourStage});
+  }
+  if (s.gas.enabled) p.push_back({Stage::PressureForce, pressureForceStage});
+  if (s.gravity.enabled) p.push_back({Stage::Gravity, gravityStage});
+  if (contacts) p.push_back({Stage::SolveContacts, solveContactsStage});
+  p.push_back({Stage::Integrate, integrateStage});
+  return p;
+}
+
+void step(World &w) {
+  const StepContext ctx = makeContext(w);
+  StepProfile prof;
+  for (const StageEntry &stage : w.pipeline) {
+    const auto t0 = std::chrono::steady_clock::now();
+    stage.run(w, ctx, prof);
+    prof.seconds[static_cast<int>(stage.id)] =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  w.profile = prof;
+  ++w.step;
+  w.t = static_cast<double>(w.step) * ctx.h;  // no accumulated round-off in t
+}
+
+std::vector<Stage> composedStages(const World &w) {
+  std::vector<Stage> s;
+  for (const StageEntry &e : w.pipeline) s.push_back(e.id);
+  return s;
+}
+
+}  // namespace gg

@@ -1,0 +1,98 @@
+#include "solvers/contact/gauss_seidel.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+
+#include <algorithm>
+
+namespace gg {
+
+namespace {
+double relativeChange(double dsum, double psum) { return psum > 0.0 ? dsum / psum : (dsum > 0.0 ? 1.0 : 0.0); }
+}  // namespace
+
+ContactSolveStats SequentialGS::solve(std::span<ContactRow> rows, const Colouring &, std::span<Vec2> v,
+                                      std::span<const double> inv_mass, const ContactSolveParams &prm) {
+  ContactSolveStats st;
+  Vec2 *vp = v.data();
+  const double *im = inv_mass.data();
+  for (const ContactRow &r : rows) applyImpulse(r, vp, im);
+  st.converged = rows.empty();
+  while (!rows.empty() && st.sweeps < prm.max_sweeps) {
+    double dsum = 0, psum = 0;
+    for (ContactRow &r : rows) {
+      dsum += solveRow(r, vp, im, prm.relaxation);
+      psum += r.p;
+    }
+    ++st.sweeps;
+    st.residual = relativeChange(dsum, psum);
+    if (st.residual < prm.tolerance) { st.converged = true; break; }
+  }
+  return st;
+}
+
+namespace {
+// Chunk bounds depend only on the colour's size: a chunk is >= kMinChunk rows, at most kChunks per colour.
+constexpr uint32_t kChunks = 16, kMinChunk = 256;
+
+template <class Body>
+void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&body) {
+  const int n_par = col.parallelColours();
+  partial.assign(std::size_t(n_par + 1) * kChunks * 2, 0.0);
+  for (int c = 0; c < n_par; ++c) {
+    const uint32_t b = col.begin[c], e = col.begin[c + 1], n = e - b;
+    const uint32_t chunks = std::clamp<uint32_t>(n / kMinChunk, 1, kChunks);
+    double *part = &partial[std::size_t(c) * kChunks * 2];
+    // static_partitioner hands each worker the same contiguous block of chunks in every colour, so
+    // a worker keeps touching the same (spatially sorted) grains: cache lines stay on one core.
+    tbb::parallel_for(tbb::blocked_range<uint32_t>(0, chunks, 1),
+                      [&](const tbb::blocked_range<uint32_t> &rc) {
+                        for (uint32_t k = rc.begin(); k < rc.end(); ++k)
+                          body(b + uint64_t(n) * k / chunks, b + uint64_t(n) * (k + 1) / chunks, part + 2 * k);
+                      },
+                      tbb::static_partitioner{});
+  }
+  body(col.begin[n_par], col.begin[n_par + 1], &partial[std::size_t(n_par) * kChunks * 2]);
+}
+}  // namespace
+
+std::pair<double, double> ColouredGS::sweep(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
+                                            std::span<const double> inv_mass, double omega) {
+  Vec2 *vp = v.data();
+  const double *im = inv_mass.data();
+  ContactRow *rp = rows.data();
+  forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *out) {
+    double dsum = 0, psum = 0;
+    for (uint32_t k = b; k < e; ++k) {
+      dsum += solveRow(rp[k], vp, im, omega);
+      psum += rp[k].p;
+    }
+    out[0] = dsum;
+    out[1] = psum;
+  });
+  double dsum = 0, psum = 0;  // merged in chunk order: independent of the worker count
+  for (std::size_t k = 0; k < partial_.size(); k += 2) { dsum += partial_[k]; psum += partial_[k + 1]; }
+  return {dsum, psum};
+}
+
+ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
+                                    std::span<const double> inv_mass, const ContactSolveParams &prm) {
+  ContactSolveStats st;
+  Vec2 *vp = v.data();
+  const double *im = inv_mass.data();
+  ContactRow *rp = rows.data();
+  forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *) {
+    for (uint32_t k = b; k < e; ++k) applyImpulse(rp[k], vp, im);
+  });
+  st.converged = rows.empty();
+  while (!rows.empty() && st.sweeps < prm.max_sweeps) {
+    auto [dsum, psum] = sweep(rows, col, v, inv_mass, prm.relaxation);
+    ++st.sweeps;
+    st.residual = relativeChange(dsum, psum);
+    if (st.residual < prm.tolerance) { st.converged = true; break; }
+  }
+  return st;
+}
+
+}  // namespace gg

@@ -1,0 +1,88 @@
+#pragma once
+// Projected Gauss-Seidel for frictionless contacts with Newton restitution [MODEL §6].
+// Two solvers behind one interface (a std::variant chosen at scene load, no virtual call per row):
+//  - SequentialGS: the reference, rows in detection order, one thread;
+//  - ColouredGS: rows in colour order; each colour is a parallel loop (its rows share no grain),
+//    the overflow colour runs serially. Work is cut into chunks whose bounds depend only on the
+//    row count, residual sums are merged in chunk order: the result is bit-identical for any
+//    number of workers.
+#include <span>
+#include <variant>
+
+#include "engine/contacts.hpp"
+
+namespace gg {
+
+struct ContactSolveParams {
+  double tolerance = 1e-4;   // stop when sum|dP| / sum|P| < tolerance (-)
+  int max_sweeps = 2000;     // cap (-)
+  double relaxation = 1.0;   // over-relaxation factor (-)
+};
+
+struct ContactSolveStats {
+  int sweeps = 0;            // sweeps done (-)
+  double residual = 0.0;     // last relative impulse change (-)
+  bool converged = true;     // false: the cap was hit
+};
+
+// The per-row update, shared by both solvers and the floor benchmark. Returns |dP|.
+inline double solveRow(ContactRow &r, Vec2 *v, const double *inv_m, double omega) {
+  const double nx = r.nx, ny = r.ny;
+  const Vec2 vi = v[r.i];
+  double u;
+  if (r.j >= 0) {
+    const Vec2 vj = v[r.j];
+    u = (vj.x - vi.x) * nx + (vj.y - vi.y) * ny;
+  } else {
+    u = -(vi.x * nx + vi.y * ny);
+  }
+  double pn = r.p - omega * (u + r.bias) * r.w_inv;
+  pn = pn > 0.0 ? pn : 0.0;
+  const double dp = pn - r.p;
+  r.p = pn;
+  const double ai = dp * inv_m[r.i];
+  v[r.i].x = vi.x - ai * nx;
+  v[r.i].y = vi.y - ai * ny;
+  if (r.j >= 0) {
+    const double aj = dp * inv_m[r.j];
+    v[r.j].x += aj * nx;
+    v[r.j].y += aj * ny;
+  }
+  return dp >= 0 ? dp : -dp;
+}
+
+// Applies the rows' current impulses to the velocities (warm start).
+inline void applyImpulse(const ContactRow &r, Vec2 *v, const double *inv_m) {
+  const double ai = r.p * inv_m[r.i];
+  v[r.i].x -= ai * r.nx;
+  v[r.i].y -= ai * r.ny;
+  if (r.j >= 0) {
+    const double aj = r.p * inv_m[r.j];
+    v[r.j].x += aj * r.nx;
+    v[r.j].y += aj * r.ny;
+  }
+}
+
+class SequentialGS {
+ public:
+  ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &colouring, std::span<Vec2> v,
+                          std::span<const double> inv_mass, const ContactSolveParams &prm);
+  static constexpr bool kNeedsColouring = false;
+};
+
+class ColouredGS {
+ public:
+  ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &colouring, std::span<Vec2> v,
+                          std::span<const double> inv_mass, const ContactSolveParams &prm);
+  // One sweep (no warm start, no stopping test); returns {sum|dP|, sum P}. For benchmarks.
+  std::pair<double, double> sweep(std::span<ContactRow> rows, const Colouring &colouring, std::span<Vec2> v,
+                                  std::span<const double> inv_mass, double omega);
+  static constexpr bool kNeedsColouring = true;
+
+ private:
+  std::vector<double> partial_;  // per-chunk partial sums (scratch kept across sweeps)
+};
+
+using ContactSolver = std::variant<SequentialGS, ColouredGS>;
+
+}  // namespace gg

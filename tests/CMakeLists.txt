@@ -1,0 +1,10 @@
+find_package(GTest REQUIRED)
+file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_executable(gasgrain_tests ${test_sources})
+target_link_libraries(gasgrain_tests PRIVATE gasgrain_engine gasgrain_analysis GTest::gtest GTest::gtest_main
+  gasgrain_warnings tomlplusplus::tomlplusplus HDF5::HDF5)
+target_compile_definitions(gasgrain_tests PRIVATE GASGRAIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  GASGRAIN_CLI="$<TARGET_FILE:gasgrain>")
+add_dependencies(gasgrain_tests gasgrain)
+include(GoogleTest)
+gtest_discover_tests(gasgrain_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -1,0 +1,2 @@
+// Temporary: the analysis library is being written (issue 4).
+namespace gg::analysis {}
