@@ -114,36 +114,30 @@ Grains depositGrains(const Scene &s) {
     Vec2 p{x0, hmax + r + 1e-3 * r};
     if (p.y + r > box.height)
       throw SceneError("grains.count", std::to_string(s.grains.count), "the deposited column does not fit in the cell height");
-    // Slide down: a small downward move, then project out of every overlap (neighbours fixed).
-    // A resting grain sits where the projections cancel the move: on two supports or a wall.
-    const double stepd = 0.05 * r;
-    uint64_t it = 0;
-    for (; it < 4000; ++it) {
-      const Vec2 before = p;
-      p.y -= stepd;
-      p.x += 1e-3 * r * (uniform01(s.grains.seed, kStreamJitter, k * 4096 + it) - 0.5);  // leaves unstable tops
-      for (int pass = 0; pass < 4; ++pass) {
-        p.x = std::clamp(p.x, r, box.width - r);
-        p.y = std::max(p.y, r);
+    // Slide down: a small downward move, then project out of every overlap (neighbours fixed)
+    // until none is left. A resting grain sits where the projections undo the move: on two
+    // supports or on a support and a wall. Wedge-shaped seats converge slowly, hence the pass cap.
+    auto project = [&] {
+      for (int pass = 0; pass < 5000; ++pass) {
         grid.around(p, [&](uint32_t j) {
           Vec2 d = p - g.x[j];
           double dist = norm(d), reach = r + g.radius[j];
-          if (dist < reach && dist > 0) p += ((reach - dist) / dist) * d;
+          if (dist < reach && dist > 0) p += ((reach - dist) * (1 + 1e-12) / dist) * d;
         });
+        p.x = std::clamp(p.x, r, box.width - r);
+        p.y = std::max(p.y, r);
+        double worst = 0;  // after the walls' clamp, which may push back into a neighbour
+        grid.around(p, [&](uint32_t j) { worst = std::max(worst, r + g.radius[j] - norm(p - g.x[j])); });
+        if (worst <= 1e-9 * r) return;
       }
+    };
+    const double stepd = 0.05 * r;
+    for (uint64_t it = 0; it < 4000; ++it) {
+      const Vec2 before = p;
+      p.y -= stepd;
+      p.x += 1e-3 * r * (uniform01(s.grains.seed, kStreamJitter, k * 4096 + it) - 0.5);  // leaves unstable tops
+      project();
       if (norm(p - before) < 1e-4 * r) break;
-    }
-    // Final projection without the downward move leaves overlaps at round-off.
-    for (int pass = 0; pass < 50; ++pass) {
-      double worst = 0;
-      p.x = std::clamp(p.x, r, box.width - r);
-      p.y = std::max(p.y, r);
-      grid.around(p, [&](uint32_t j) {
-        Vec2 d = p - g.x[j];
-        double dist = norm(d), reach = r + g.radius[j];
-        if (dist < reach && dist > 0) { p += ((reach - dist) * (1 + 1e-12) / dist) * d; worst = std::max(worst, reach - dist); }
-      });
-      if (worst <= 1e-12 * r) break;
     }
     g.add(p, r);
     grid.add(g, static_cast<uint32_t>(g.size() - 1));
