@@ -1,0 +1,127 @@
+#pragma once
+// The run loop of `gasgrain run`, outside the engine and outside main: steps a World to its end
+// time and writes the run directory's outputs on a plan fixed in whole steps. No globals: all state
+// of a run is in the RunDriver, so a checkpoint can save it and --resume can rebuild it (the plan is
+// a pure function of the scene and the step, the counters are plain members), and a signal handler
+// only has to call requestStop().
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <iosfwd>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "engine/io/run_dir.hpp"
+#include "engine/io/snapshot.hpp"
+#include "engine/world.hpp"
+
+namespace gg {
+
+class SeriesWriter;
+
+// Which steps write which output. Intervals are rounded to whole steps of scene.time.h; the first
+// step of a run and its last step always write a series row, and a snapshot and a frame when those
+// outputs are on at all.
+struct OutputPlan {
+  int64_t end_step = 0;         // llround(time.end / h)
+  int64_t series_every = 0;     // 0 = only the first and last rows
+  int64_t snapshot_every = 0;   // 0 = none on an interval
+  int64_t frame_every = 0;      // 0 = no frames
+  std::vector<int64_t> snapshot_steps;  // output.snapshot_times as steps, sorted, <= end_step
+  static OutputPlan fromScene(const Scene &s);
+  bool snapshotsOn() const { return snapshot_every > 0 || !snapshot_steps.empty(); }
+  bool framesOn() const { return frame_every > 0; }
+  bool seriesDue(int64_t step) const;
+  bool snapshotDue(int64_t step) const;
+  bool frameDue(int64_t step) const;
+};
+
+struct RunOptions {
+  std::ostream *log = nullptr;  // progress, warnings and the summary (stderr); null = silent
+  bool progress = true;         // progress lines every output.progress_interval wall seconds
+  bool summary = true;          // the summary at the end
+  bool tty = false;             // progress line overwritten in place (\r) instead of new lines
+};
+
+enum class RunEnd {
+  Completed,                 // reached the end time
+  StoppedOnCap,              // a contact solve hit the sweep cap and contacts.stop_on_cap is set
+  StoppedOnPressureFailure,  // a pressure solve failed and gas.stop_on_failure is set
+  StopRequested,             // requestStop() (SIGINT/SIGTERM in a later version)
+};
+const char *runEndName(RunEnd e);
+
+// Steps where a solver did not meet its goal (sweep cap reached, pressure solve failed).
+struct Incidents {
+  int64_t count = 0;
+  int64_t first_step = -1, last_step = -1;
+  double first_t = 0, last_t = 0;  // (s)
+};
+
+struct RunSummary {
+  RunEnd end = RunEnd::Completed;
+  int64_t steps = 0;              // steps taken by this driver (-)
+  int64_t final_step = 0;
+  double final_t = 0;             // (s)
+  double wall_seconds = 0;        // from start() to finish() (s)
+  std::array<double, static_cast<int>(Stage::Count)> stage_seconds{};  // summed StepProfile (s)
+  Incidents sweep_cap, pressure_failure;
+  std::size_t series_rows = 0, snapshots = 0, frames = 0;
+  std::string stop_reason;        // when end != Completed
+};
+
+class RunDriver {
+ public:
+  // `dir` must have been prepared (prepareRunDirectory); `world` is validated (makeWorld).
+  RunDriver(World world, const std::filesystem::path &dir, RunOptions opts);
+  ~RunDriver();
+  RunDriver(const RunDriver &) = delete;
+  RunDriver &operator=(const RunDriver &) = delete;
+
+  // Writes scene.toml, the series header and the outputs due at the current step.
+  void start();
+  // One step and the outputs due after it; false once the run has ended (end time, a stop rule, or
+  // requestStop()), the outputs of the last step written.
+  bool advance();
+  // Final outputs (if not yet written for the last step) and the summary.
+  RunSummary finish();
+  // start(), advance() until false, finish().
+  RunSummary run();
+  // Ends the run after the current step (safe to call from another thread or a signal handler).
+  void requestStop() { stop_requested_.store(true, std::memory_order_relaxed); }
+
+  const World &world() const { return w_; }
+  const OutputPlan &plan() const { return plan_; }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  struct Reporter;  // rate-limited warnings of one kind of incident
+
+  void writeOutputs(bool last);
+  void progressLine(bool force);
+  void clearProgress();
+  void end(RunEnd why, std::string reason);
+  std::string summaryText() const;
+
+  World w_;
+  RunPaths paths_;
+  RunOptions opts_;
+  OutputPlan plan_;
+  std::unique_ptr<SeriesWriter> series_;
+  std::vector<SnapshotRecord> snapshots_;
+  int frame_index_ = 0;
+  int64_t series_step_ = -1, snapshot_step_ = -1, frame_step_ = -1;  // last step written (-1 none)
+  double gas_mass0_ = 0;
+  RunSummary sum_;
+  bool started_ = false, ended_ = false;
+  std::atomic<bool> stop_requested_{false};
+  Clock::time_point t_start_, t_progress_;
+  int64_t progress_step_ = 0;
+  bool progress_shown_ = false;  // a TTY progress line is on screen
+  std::unique_ptr<Reporter> cap_reporter_, pressure_reporter_;
+};
+
+}  // namespace gg
