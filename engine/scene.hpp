@@ -101,6 +101,9 @@ struct GasSettings {
   double p0 = 101325.0;           // reference / initial absolute pressure P0 (Pa)
   double rho2_min = 0.25;         // lower cutoff on the solid fraction (-) [MODEL §3]
   CutoffBasis cutoff_basis = CutoffBasis::TwoD;
+  // Upper clamp on the 3-D solid fraction rho used in kappa and phi (-); a safety bound for overlapping
+  // or grid-sized grains (CIC can then give rho2 > 1.5, phi <= 0). Inactive in packings (rho ~ 0.56).
+  double rho_max = 0.95;
   bool cutoff_in_capacity = false;
   DiameterBasis diameter_basis = DiameterBasis::Mean;
   VelocityAverage velocity_average = VelocityAverage::Mass;

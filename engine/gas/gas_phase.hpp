@@ -50,6 +50,13 @@ class GasPhase {
   double pTop() const;      // mean p over the top grid row (Pa)
   double gasMass() const;   // integral of phi P dA (Pa m^2)
 
+  // Node fields of the last smooth() and the last solve, for tests, benchmarks and outputs.
+  std::span<const double> rhoEff() const;  // 3-D solid fraction after the cutoffs (-)
+  std::span<const double> phi() const;     // porosity used as the capacity in (1) and in gasMass (-)
+  std::span<const double> kappa() const;   // Carman-Kozeny permeability (m^2)
+  double diameter() const;                 // d used in kappa: mean or <d^3>/<d^2> (m)
+  const PressureSolveStatus &lastSolveStatus() const;
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;

@@ -1,0 +1,385 @@
+// The gas phase [MODEL §2-§5, §7]: grid, smoothing, the implicit pressure step, the pressure force.
+//
+// Grid: nodes_across nodes over the width W, l = W / nodes_across, ny = round(H / l) rows. When H / l
+// is not an integer the grid keeps l (square cells) and covers ny l instead of H (paper: 68 mm /
+// 0.35 mm = 194.29 -> 194 rows, 67.9 mm); the top wall is taken on the grid's top face, and grains
+// in the last 0.1 mm fold onto the top row like any grain next to a wall.
+//
+// Parallel invariants (results are bit-identical for any number of TBB workers):
+//  - smooth: grains are counting-sorted (stable) by the row band of their lower-left CIC node, in
+//    fixed blocks whose bounds depend only on the grain count. A band of kBandRows base rows writes
+//    kBandRows + 1 grid rows, so bands of equal parity never share a node: even bands scatter in
+//    parallel, then odd bands. Each node thus sums its grains in a fixed order.
+//  - node passes (fields, conductivity, gradient) write only their own node;
+//  - the pressure force writes only its own grain;
+//  - diagnostics are serial sums in node order.
+#include "engine/gas/gas_phase.hpp"
+
+#include <fmt/format.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+#include "engine/gas/cic.hpp"
+#include "engine/gas/pressure_system.hpp"
+#include "engine/world.hpp"
+#include "solvers/pressure/pressure_solver.hpp"
+
+namespace gg {
+
+namespace {
+
+constexpr int kBandRows = 4;                 // base rows per smoothing band (-)
+constexpr std::size_t kSortBlock = 8192;     // grains per counting-sort block (-)
+constexpr double kNominalH = 1e-5;           // time step of the values UMFPACK's symbolic pass sees (s)
+
+// Per-node accumulators of the scatter: area, velocity weight, weighted velocity.
+struct NodeAcc {
+  double a, w, wx, wy;
+};
+
+void validate(const GasSettings &s, const CellBox &box, int ny) {
+  auto bad = [](const char *f, auto v, const char *allowed) {
+    throw SceneError(f, fmt::format("{}", v), allowed);
+  };
+  if (s.nodes_across < 2) bad("gas.nodes_across", s.nodes_across, "must be >= 2 (-)");
+  if (ny < 2) bad("gas.nodes_across", s.nodes_across, "gives fewer than 2 grid rows over the cell height");
+  if (!(box.width > 0 && box.height > 0)) bad("cell.width", box.width, "cell must have positive size (m)");
+  if (!(s.viscosity > 0)) bad("gas.viscosity", s.viscosity, "must be > 0 (Pa s)");
+  if (!(s.p0 > 0)) bad("gas.p0", s.p0, "must be > 0 (Pa)");
+  if (!(s.theta >= 0.6 && s.theta <= 1.0)) bad("gas.theta", s.theta, "must lie in [0.6, 1] (-)");
+  if (!(s.rho2_min > 0)) bad("gas.rho2_min", s.rho2_min, "must be > 0 (-)");
+  const double lo = s.cutoff_basis == CutoffBasis::TwoD ? (2.0 / 3.0) * s.rho2_min : s.rho2_min;
+  if (!(s.rho_max > lo && s.rho_max < 1.0))
+    bad("gas.rho_max", s.rho_max, "must lie between the lower cutoff (3-D) and 1 (-)");
+  if (!(s.tolerance > 0)) bad("gas.tolerance", s.tolerance, "must be > 0 (-)");
+  if (s.max_iterations < 1) bad("gas.max_iterations", s.max_iterations, "must be >= 1 (-)");
+  if (s.lag < 1) bad("gas.lag", s.lag, "must be >= 1 (steps)");
+}
+
+GasGrid makeGrid(const GasSettings &s, const CellBox &box) {
+  GasGrid g;
+  g.nx = s.nodes_across;
+  g.width = box.width;
+  g.height = box.height;
+  g.l = box.width / std::max(1, s.nodes_across);
+  g.ny = static_cast<int>(std::lround(box.height / g.l));
+  return g;
+}
+
+}  // namespace
+
+struct GasPhase::Impl {
+  GasSettings s;
+  GasGrid g;
+  std::size_t n = 0;            // nodes
+  double inv_l = 0, inv_l2 = 0;
+  double rho_lo = 0, rho_hi = 0;  // 3-D bounds of rho_eff (-)
+  double d = 0;                 // diameter in kappa (m)
+  std::size_t d_count = std::numeric_limits<std::size_t>::max();  // grain count d was computed for
+
+  // Node fields.
+  std::vector<NodeAcc> acc;
+  std::vector<double> rho2, rho_eff, phi, kappa, ux, uy, K;
+  Eigen::VectorXd p, p_new, b;
+  std::vector<double> gx, gy;   // scratch of applyPressureForce: (grad p)_k / rho_eff,k
+
+  // Smoothing bins.
+  int nbands = 0;
+  std::vector<int> key;              // band of each grain
+  std::vector<uint32_t> order;       // grains sorted by band (stable)
+  std::vector<std::size_t> offset;   // per (block, band): write cursor
+  std::vector<std::size_t> band_begin;
+
+  PressureSystemBuilder system;
+  PressureSolver solver;
+  PressureSolveStatus last;
+
+  Impl(const GasSettings &gs, const CellBox &box)
+      : s(gs), g(makeGrid(gs, box)),
+        system((validate(gs, box, g.ny), g), {gs.open_left, gs.open_right, gs.open_bottom, gs.open_top}),
+        solver(gs) {
+    n = static_cast<std::size_t>(g.nx) * g.ny;
+    inv_l = 1.0 / g.l;
+    inv_l2 = inv_l * inv_l;
+    rho_lo = s.cutoff_basis == CutoffBasis::TwoD ? (2.0 / 3.0) * s.rho2_min : s.rho2_min;
+    rho_hi = s.rho_max;
+    acc.resize(n);
+    for (auto *f : {&rho2, &rho_eff, &phi, &kappa, &ux, &uy, &K, &gx, &gy}) f->assign(n, 0.0);
+    p = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
+    p_new = p;
+    b = p;
+    nbands = (g.ny - 2) / kBandRows + 1;  // base rows 0 .. ny-2
+    band_begin.resize(static_cast<std::size_t>(nbands) + 1);
+  }
+
+  void updateDiameter(const Grains &gr) {
+    double s1 = 0, s2 = 0, s3 = 0;
+    for (double r : gr.radius) {
+      const double dd = 2.0 * r;
+      s1 += dd;
+      s2 += dd * dd;
+      s3 += dd * dd * dd;
+    }
+    const std::size_t N = gr.size();
+    if (N == 0)
+      d = 0;
+    else if (s.diameter_basis == DiameterBasis::Mean)
+      d = s1 / static_cast<double>(N);
+    else
+      d = s2 > 0 ? s3 / s2 : 0.0;
+    d_count = N;
+  }
+
+  // Stable counting sort of grain indices by band, in blocks fixed by the grain count.
+  void bin(const Grains &gr) {
+    const std::size_t N = gr.size();
+    const std::size_t nblk = (N + kSortBlock - 1) / kSortBlock;
+    const std::size_t nb = static_cast<std::size_t>(nbands);
+    key.resize(N);
+    order.resize(N);
+    offset.assign(nblk * nb, 0);
+    const Vec2 *x = gr.x.data();
+    const double inv = inv_l;
+    const GasGrid grid = g;
+    tbb::parallel_for(std::size_t(0), nblk, [&, x, inv, grid](std::size_t blk) {
+      std::size_t *cnt = &offset[blk * nb];
+      const std::size_t e = std::min(N, (blk + 1) * kSortBlock);
+      for (std::size_t i = blk * kSortBlock; i < e; ++i) {
+        int j0;
+        double fy;
+        cicAxis(x[i].y, inv, grid.ny, j0, fy);
+        const int k = j0 / kBandRows;
+        key[i] = k;
+        ++cnt[k];
+      }
+    });
+    std::size_t at = 0;
+    for (std::size_t band = 0; band < nb; ++band) {
+      band_begin[band] = at;
+      for (std::size_t blk = 0; blk < nblk; ++blk) {
+        const std::size_t c = offset[blk * nb + band];
+        offset[blk * nb + band] = at;
+        at += c;
+      }
+    }
+    band_begin[nb] = at;
+    tbb::parallel_for(std::size_t(0), nblk, [&](std::size_t blk) {
+      std::size_t *cur = &offset[blk * nb];
+      const std::size_t e = std::min(N, (blk + 1) * kSortBlock);
+      for (std::size_t i = blk * kSortBlock; i < e; ++i) order[cur[key[i]]++] = static_cast<uint32_t>(i);
+    });
+  }
+
+  void smooth(const Grains &gr) {
+    if (gr.size() != d_count) updateDiameter(gr);
+    bin(gr);
+    NodeAcc *A = acc.data();
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [=](const tbb::blocked_range<std::size_t> &r) {
+      std::fill(A + r.begin(), A + r.end(), NodeAcc{0, 0, 0, 0});
+    });
+    const bool mass_avg = s.velocity_average == VelocityAverage::Mass;
+    const Vec2 *x = gr.x.data(), *v = gr.v.data();
+    const double *rad = gr.radius.data(), *im = gr.inv_mass.data();
+    const uint32_t *ord = order.data();
+    const int nx = g.nx;
+    const double inv = inv_l;
+    const GasGrid grid = g;
+    auto scatterBand = [&, A, x, v, rad, im, ord, nx, inv, grid, mass_avg](int band) {
+      const std::size_t b0 = band_begin[band], b1 = band_begin[band + 1];
+      for (std::size_t q = b0; q < b1; ++q) {
+        const uint32_t i = ord[q];
+        const CicStencil st = cicStencil(x[i], grid, inv);
+        const double area = std::numbers::pi * rad[i] * rad[i];
+        const double w = mass_avg ? 1.0 / im[i] : area;
+        const double wvx = w * v[i].x, wvy = w * v[i].y;
+        const double s00 = (1 - st.fx) * (1 - st.fy), s10 = st.fx * (1 - st.fy);
+        const double s01 = (1 - st.fx) * st.fy, s11 = st.fx * st.fy;
+        NodeAcc *n0 = A + static_cast<std::size_t>(st.j0) * nx + st.i0;
+        NodeAcc *n1 = n0 + nx;
+        auto add = [&](NodeAcc &a, double sw) {
+          a.a += sw * area;
+          a.w += sw * w;
+          a.wx += sw * wvx;
+          a.wy += sw * wvy;
+        };
+        add(n0[0], s00);
+        add(n0[1], s10);
+        add(n1[0], s01);
+        add(n1[1], s11);
+      }
+    };
+    for (int phase = 0; phase < 2; ++phase) {
+      const int count = (nbands - phase + 1) / 2;
+      tbb::parallel_for(0, count, [&](int t) { scatterBand(phase + 2 * t); });
+    }
+    finaliseFields();
+  }
+
+  // rho2 -> rho -> rho_eff, phi, kappa; velocity field.
+  void finaliseFields() {
+    const double lo = rho_lo, hi = rho_hi, il2 = inv_l2;
+    const double k0 = d * d / 180.0;
+    const bool mass_avg = s.velocity_average == VelocityAverage::Mass;
+    const bool cut_cap = s.cutoff_in_capacity;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const tbb::blocked_range<std::size_t> &r) {
+      for (std::size_t k = r.begin(); k != r.end(); ++k) {
+        const NodeAcc &a = acc[k];
+        const double r2 = a.a * il2;
+        const double rho = (2.0 / 3.0) * r2;
+        const double re = std::clamp(rho, lo, hi);
+        rho2[k] = r2;
+        rho_eff[k] = re;
+        phi[k] = 1.0 - (cut_cap ? re : std::min(rho, hi));
+        const double one = 1.0 - re;
+        kappa[k] = k0 * one * one * one / (re * re);
+        if (mass_avg) {
+          ux[k] = a.w > 0 ? a.wx / a.w : 0.0;
+          uy[k] = a.w > 0 ? a.wy / a.w : 0.0;
+        } else {
+          const double inv_rho2_eff = 1.0 / (1.5 * re);  // 2-D fraction after the cutoff
+          ux[k] = a.wx * il2 * inv_rho2_eff;
+          uy[k] = a.wy * il2 * inv_rho2_eff;
+        }
+      }
+    });
+  }
+
+  PressureSolveStatus solvePressure(double h) {
+    if (!(h > 0) || !std::isfinite(h)) {
+      last = {false, 0, 0, fmt::format("pressure: time step h = {} s is not > 0", h)};
+      return last;
+    }
+    const double p0 = s.p0, inv_mu = 1.0 / s.viscosity;
+    const bool lin = s.linearised;
+    // K = P kappa / mu. An absolute pressure P <= 0 has no physical meaning (the step was far too
+    // large or the state exploded); its conductivity is clamped at 0 so that the matrix stays
+    // positive definite, and the step is reported as failed. min is exact in any order.
+    const double p_min = tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, n), std::numeric_limits<double>::infinity(),
+        [&](const tbb::blocked_range<std::size_t> &r, double lo) {
+          for (std::size_t k = r.begin(); k != r.end(); ++k) {
+            const double P = lin ? p0 : p0 + p[k];
+            lo = std::min(lo, P);
+            K[k] = (P > 0 ? P : 0.0) * kappa[k] * inv_mu;
+          }
+          return lo;
+        },
+        [](double a, double c) { return std::min(a, c); });
+    PressureAssemblyInput in{K, phi, ux, uy, {p.data(), n}, p0, h, s.theta, solver.system()};
+    system.assemble(in, b);
+    p_new = p;  // initial guess p^n (same size: no allocation)
+    last = solver.solve(system.matrix(), b, p_new);
+    if (!(p_min > 0)) {
+      last.ok = false;
+      last.message = fmt::format("pressure: absolute pressure P^n <= 0 (min {:.4g} Pa) at t_n; conductivity "
+                                 "clamped at 0 there. {}",
+                                 p_min, last.message);
+    }
+    // Accept any finite result: a failed factorisation left the guess, a non-converged CG its last
+    // iterate; the status says which. A non-finite result is never propagated.
+    if (p_new.allFinite())
+      p.swap(p_new);
+    else if (last.ok)
+      last = {false, last.iterations, last.residual, "pressure: non-finite result, p^n kept"};
+    return last;
+  }
+
+  void applyPressureForce(Grains &gr, double h) {
+    const int nx = g.nx, ny = g.ny;
+    const double inv2l = 0.5 * inv_l;
+    const bool oL = s.open_left, oR = s.open_right, oB = s.open_bottom, oT = s.open_top;
+    const double *pp = p.data();
+    // (grad p)_k / rho_eff,k by central differences; ghost = p_c (closed wall) or -p_c (open wall).
+    tbb::parallel_for(tbb::blocked_range<int>(0, ny), [&](const tbb::blocked_range<int> &rows) {
+      for (int j = rows.begin(); j != rows.end(); ++j)
+        for (int i = 0; i < nx; ++i) {
+          const int c = j * nx + i;
+          const double pc = pp[c];
+          const double pW = i > 0 ? pp[c - 1] : (oL ? -pc : pc);
+          const double pE = i < nx - 1 ? pp[c + 1] : (oR ? -pc : pc);
+          const double pS = j > 0 ? pp[c - nx] : (oB ? -pc : pc);
+          const double pN = j < ny - 1 ? pp[c + nx] : (oT ? -pc : pc);
+          const double ir = 1.0 / rho_eff[c];
+          gx[c] = (pE - pW) * inv2l * ir;
+          gy[c] = (pN - pS) * inv2l * ir;
+        }
+    });
+    Vec2 *v = gr.v.data();
+    const Vec2 *x = gr.x.data();
+    const double *rad = gr.radius.data(), *im = gr.inv_mass.data();
+    const double *GX = gx.data(), *GY = gy.data();
+    const GasGrid grid = g;
+    const double inv = inv_l;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, gr.size()), [=](const tbb::blocked_range<std::size_t> &r) {
+      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+        const CicStencil st = cicStencil(x[i], grid, inv);
+        const std::size_t c = static_cast<std::size_t>(st.j0) * nx + st.i0;
+        const double s00 = (1 - st.fx) * (1 - st.fy), s10 = st.fx * (1 - st.fy);
+        const double s01 = (1 - st.fx) * st.fy, s11 = st.fx * st.fy;
+        const double fx = s00 * GX[c] + s10 * GX[c + 1] + s01 * GX[c + nx] + s11 * GX[c + nx + 1];
+        const double fy = s00 * GY[c] + s10 * GY[c + 1] + s01 * GY[c + nx] + s11 * GY[c + nx + 1];
+        // dv = h F_P / m with F_P = -V_i sum_k s_ik (grad p)_k / rho_eff,k.
+        const double a = -h * Grains::sphereVolume(rad[i]) * im[i];
+        v[i].x += a * fx;
+        v[i].y += a * fy;
+      }
+    });
+  }
+
+  double rowMean(int j) const {
+    double sum = 0;
+    for (int i = 0; i < g.nx; ++i) sum += p[static_cast<Eigen::Index>(j) * g.nx + i];
+    return sum / g.nx;
+  }
+};
+
+GasPhase::GasPhase(const GasSettings &settings, const CellBox &box, const Grains &grains)
+    : impl_(std::make_unique<Impl>(settings, box)) {
+  Impl &m = *impl_;
+  m.smooth(grains);
+  // Symbolic analysis once, on the pattern with representative values (UMFPACK's symbolic pass
+  // looks at them; CHOLMOD's does not).
+  const double h = kNominalH;
+  std::fill(m.K.begin(), m.K.end(), 0.0);
+  for (std::size_t k = 0; k < m.n; ++k) m.K[k] = m.s.p0 * m.kappa[k] / m.s.viscosity;
+  PressureAssemblyInput in{m.K, m.phi, m.ux, m.uy, {m.p.data(), m.n}, m.s.p0, h, m.s.theta, m.solver.system()};
+  m.system.assemble(in, m.b);
+  m.solver.analyze(m.system.matrix());
+}
+GasPhase::~GasPhase() = default;
+GasPhase::GasPhase(GasPhase &&) noexcept = default;
+GasPhase &GasPhase::operator=(GasPhase &&) noexcept = default;
+
+void GasPhase::smooth(const Grains &grains) { impl_->smooth(grains); }
+PressureSolveStatus GasPhase::solvePressure(double h) { return impl_->solvePressure(h); }
+// const in the interface (it changes grains, not the gas state); writes only the gradient scratch.
+void GasPhase::applyPressureForce(Grains &grains, double h) const { impl_->applyPressureForce(grains, h); }
+
+const GasGrid &GasPhase::grid() const { return impl_->g; }
+std::span<const double> GasPhase::rho2() const { return impl_->rho2; }
+std::span<const double> GasPhase::pressure() const { return {impl_->p.data(), impl_->n}; }
+std::span<const double> GasPhase::ux() const { return impl_->ux; }
+std::span<const double> GasPhase::uy() const { return impl_->uy; }
+std::span<double> GasPhase::pressureMutable() { return {impl_->p.data(), impl_->n}; }
+std::span<const double> GasPhase::rhoEff() const { return impl_->rho_eff; }
+std::span<const double> GasPhase::phi() const { return impl_->phi; }
+std::span<const double> GasPhase::kappa() const { return impl_->kappa; }
+double GasPhase::diameter() const { return impl_->d; }
+const PressureSolveStatus &GasPhase::lastSolveStatus() const { return impl_->last; }
+double GasPhase::pBottom() const { return impl_->rowMean(0); }
+double GasPhase::pTop() const { return impl_->rowMean(impl_->g.ny - 1); }
+double GasPhase::gasMass() const {
+  const Impl &m = *impl_;
+  double sum = 0;
+  for (std::size_t k = 0; k < m.n; ++k) sum += m.phi[k] * (m.s.p0 + m.p[static_cast<Eigen::Index>(k)]);
+  return sum * m.g.l * m.g.l;
+}
+
+}  // namespace gg

@@ -1,0 +1,58 @@
+#pragma once
+// Finite-volume assembly of the pressure step [MODEL §5] for p = P - P0 on the cell-centred grid,
+// each equation multiplied by the cell area l^2:
+//
+//   (phi_c l^2/h)(p_c^{n+1} - p_c^n) = sum_f K_f [theta (p_nb - p_c)^{n+1} + (1-theta)(p_nb - p_c)^n]
+//                                      - l^2 phi_c u_c . (grad p)_c - P_c^n l^2 (div u)_c
+//
+//  - K = P kappa(rho_eff)/mu at the nodes (P = P0 + p^n, or P0 when linearised), K_f the harmonic
+//    mean of the two nodes of a face; closed walls carry no flux (Neumann); an open wall (Dirichlet,
+//    p = 0 on the face, ghost value -p_c) contributes 2 K_c (0 - p_c) over the half cell.
+//  - l^2 (div u)_c = l sum_f u_f . n_f with u_f the mean of the two nodes' u and u . n = 0 on every
+//    wall, so sum_c l^2 (div u)_c = 0 exactly.
+//  - Advection: Symmetric system: explicit, central differences of p^n (ghost = p_c at a closed wall,
+//    -p_c at an open one) on the right-hand side. NonSymmetric system: implicit first-order upwind
+//    in the matrix (same ghosts), backward Euler.
+//
+// The 5-point pattern is built once; assemble() writes the values straight into the matrix's value
+// array through a precomputed position table, in parallel over rows (each row writes only its own
+// entries), so results do not depend on the number of workers and nothing is allocated per step.
+#include <Eigen/SparseCore>
+#include <array>
+#include <span>
+#include <vector>
+
+#include "engine/gas/gas_phase.hpp"
+#include "solvers/pressure/pressure_solver.hpp"
+
+namespace gg {
+
+struct PressureAssemblyInput {
+  std::span<const double> K;        // nodal conductivity P kappa / mu (m^2/s)
+  std::span<const double> phi;      // capacity porosity (-)
+  std::span<const double> ux, uy;   // grain velocity field (m/s)
+  std::span<const double> p;        // p^n (Pa)
+  double p0 = 0;                    // P0 (Pa), for P_c = P0 + p_c^n in the source term
+  double h = 0;                     // time step (s)
+  double theta = 1;                 // 1 = backward Euler (-)
+  PressureSystem system = PressureSystem::Symmetric;
+};
+
+class PressureSystemBuilder {
+ public:
+  // Walls: open[0..3] = left, right, bottom, top (Dirichlet p = 0 when true).
+  PressureSystemBuilder(const GasGrid &grid, std::array<bool, 4> open);
+  PressureMatrix &matrix() { return A_; }
+  const PressureMatrix &matrix() const { return A_; }
+  // Fills A's values and b for one step.
+  void assemble(const PressureAssemblyInput &in, Eigen::VectorXd &b);
+
+ private:
+  enum Slot { S = 0, W = 1, C = 2, E = 3, N = 4 };
+  GasGrid g_;
+  std::array<bool, 4> open_;
+  PressureMatrix A_;
+  std::vector<int> pos_;  // 5 per node: index in A_.valuePtr() of entry (row c, column nb), -1 if none
+};
+
+}  // namespace gg

@@ -1,0 +1,53 @@
+#pragma once
+// Linear solvers for the implicit pressure step [MODEL §5], behind one interface.
+//
+// The gas phase assembles A p^{n+1} = b on a fixed 5-point pattern (built and analysed once) and hands
+// the matrix to a PressureSolver chosen once from GasSettings::solver:
+//   cholmod    CHOLMOD LDL^T (simplicial) or LL^T (supernodal, gas.supernodal) of the symmetric system,
+//              symbolic analysis once, numeric refactorisation every step;
+//   umfpack    UMFPACK LU of the non-symmetric system (implicit upwind advection), symbolic once;
+//   cg         Eigen's conjugate gradient (Jacobi preconditioner) warm-started from p^n;
+//   cg-lagged  the same CG preconditioned by a CHOLMOD factorisation refreshed every gas.lag steps.
+// The concrete solver is a std::variant inside the pimpl: one dispatch per solve, nothing per entry.
+// Only engine/gas/*.cpp and the tests include this header; GasPhase's public header never sees Eigen.
+#include <Eigen/SparseCore>
+#include <memory>
+
+#include "engine/gas/gas_phase.hpp"
+#include "engine/scene.hpp"
+
+namespace gg {
+
+// Column-major, compressed; the pattern never changes after construction.
+using PressureMatrix = Eigen::SparseMatrix<double, Eigen::ColMajor, int>;
+
+// Which system a solver needs assembled.
+enum class PressureSystem {
+  Symmetric,     // diffusion + capacity in A; advection explicit, on the right-hand side
+  NonSymmetric,  // also the implicit upwind advection in A
+};
+
+class PressureSolver {
+ public:
+  explicit PressureSolver(const GasSettings &settings);
+  ~PressureSolver();
+  PressureSolver(PressureSolver &&) noexcept;
+  PressureSolver &operator=(PressureSolver &&) noexcept;
+
+  PressureSystem system() const;
+  // Symbolic analysis of A's pattern; once, before the first solve. A's values may be anything finite.
+  void analyze(const PressureMatrix &A);
+  // Solves A x = b with A's current values. On entry x is the initial guess (p^n), on exit the
+  // solution. A failed factorisation leaves x as it was; a non-converged CG leaves its last iterate.
+  // The status carries ok = false and a message for: info() != Success, a non-finite result, CG not
+  // converged within gas.max_iterations.
+  PressureSolveStatus solve(const PressureMatrix &A, const Eigen::VectorXd &b, Eigen::VectorXd &x);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+const char *pressureSolverName(PressureSolverKind kind);
+
+}  // namespace gg

@@ -1,0 +1,414 @@
+// Gas phase, pressure step [MODEL §5, §10]: decay of cosine modes at the analytic rate with first
+// order in h, open walls, gas-mass conservation with frozen grains, uniform fields stay uniform, the
+// four solvers agree, large steps stay bounded, solver failures are reported.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "engine/gas/gas_phase.hpp"
+#include "engine/world.hpp"
+#include "solvers/pressure/pressure_solver.hpp"
+
+namespace gg {
+namespace {
+
+GasSettings gasSettings(int nodes_across, PressureSolverKind solver = PressureSolverKind::Cholmod) {
+  GasSettings s;
+  s.enabled = true;
+  s.nodes_across = nodes_across;
+  s.solver = solver;
+  return s;
+}
+
+// One grain at every node centre: uniform rho2 on every node, so kappa and phi are uniform.
+Grains nodeLattice(int nx, int ny, double l, double rho2) {
+  const double r = l * std::sqrt(rho2 / std::numbers::pi);
+  Grains g;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) g.add({(i + 0.5) * l, (j + 0.5) * l}, r);
+  return g;
+}
+
+// A packing in the upper part of the cell above an air gap (random positions, ~0.8 solid fraction),
+// so that kappa jumps by ~70x across the interface as in the flipped column.
+Grains gapPacking(const CellBox &box, double gap, uint64_t seed, double speed = 0.0) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double r = 70e-6;
+  const double area = box.width * (box.height - gap);
+  const auto n = static_cast<std::size_t>(0.8 * area / (std::numbers::pi * r * r));
+  Grains g;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double rr = r * (0.9 + 0.2 * u(rng));
+    g.add({rr + (box.width - 2 * rr) * u(rng), gap + rr + (box.height - gap - 2 * rr) * u(rng)}, rr,
+          {speed * (u(rng) - 0.5), -speed * u(rng)});
+  }
+  return g;
+}
+
+void randomPressure(GasPhase &gas, uint64_t seed, double amplitude) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (double &p : gas.pressureMutable()) p = amplitude * u(rng);
+}
+
+double maxAbs(std::span<const double> p) {
+  double m = 0;
+  for (double v : p) m = std::max(m, std::abs(v));
+  return m;
+}
+
+double relDiff(std::span<const double> a, std::span<const double> b) {
+  double num = 0, den = 0;
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    num += (a[k] - b[k]) * (a[k] - b[k]);
+    den += b[k] * b[k];
+  }
+  return std::sqrt(num / den);
+}
+
+// Uniform frozen medium for the mode tests: nx x ny nodes of l = 0.35 mm, rho2 = 0.75.
+struct ModeSetup {
+  int nx, ny;
+  double l = 0.35e-3;
+  CellBox box;
+  Grains grains;
+  ModeSetup(int nx_, int ny_) : nx(nx_), ny(ny_), box{nx_ * 0.35e-3, ny_ * 0.35e-3} {
+    grains = nodeLattice(nx, ny, l, 0.75);
+  }
+  // D = P0 kappa / (phi mu) from the phase's own fields (uniform).
+  static double diffusivity(const GasPhase &gas, const GasSettings &s) {
+    return s.p0 * gas.kappa()[0] / (gas.phi()[0] * s.viscosity);
+  }
+};
+
+// Projection of p onto a mode shape.
+double amplitude(std::span<const double> p, const std::vector<double> &mode) {
+  double num = 0, den = 0;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    num += p[k] * mode[k];
+    den += mode[k] * mode[k];
+  }
+  return num / den;
+}
+
+// Runs the x-mode cos(k x), k = 2 pi / W (Neumann walls: an exact discrete eigenvector), to time T
+// with n steps; returns the measured decay rate -ln(A(T)/A(0)) / T.
+struct DecayResult {
+  double rate;          // measured (1/s)
+  double per_step_err;  // max over steps of |A_{n+1}/A_n / g - 1|, g the discrete amplification
+  double D, k, lambda_d;
+};
+DecayResult runXMode(int nsteps, double T, double theta, bool linearised, double amp = 1.0) {
+  ModeSetup m(64, 4);
+  GasSettings s = gasSettings(m.nx);
+  s.theta = theta;
+  s.linearised = linearised;
+  GasPhase gas(s, m.box, m.grains);
+  const double W = m.box.width, k = 2 * std::numbers::pi / W;
+  std::vector<double> mode(static_cast<std::size_t>(m.nx) * m.ny);
+  for (int j = 0; j < m.ny; ++j)
+    for (int i = 0; i < m.nx; ++i) mode[static_cast<std::size_t>(j) * m.nx + i] = std::cos(k * (i + 0.5) * m.l);
+  auto p = gas.pressureMutable();
+  for (std::size_t c = 0; c < mode.size(); ++c) p[c] = amp * mode[c];
+  DecayResult r;
+  r.D = ModeSetup::diffusivity(gas, s);
+  r.k = k;
+  r.lambda_d = 4.0 / (m.l * m.l) * std::pow(std::sin(k * m.l / 2), 2);
+  const double h = T / nsteps, x = h * r.D * r.lambda_d;
+  const double g = (1 - (1 - theta) * x) / (1 + theta * x);
+  double a = amplitude(gas.pressure(), mode);
+  const double a0 = a;
+  r.per_step_err = 0;
+  for (int n = 0; n < nsteps; ++n) {
+    const PressureSolveStatus st = gas.solvePressure(h);
+    EXPECT_TRUE(st.ok) << st.message;
+    const double an = amplitude(gas.pressure(), mode);
+    r.per_step_err = std::max(r.per_step_err, std::abs(an / a / g - 1));
+    a = an;
+  }
+  r.rate = -std::log(a / a0) / T;
+  return r;
+}
+
+TEST(GasPressure, CosineModeDecaysAtTheAnalyticRate) {
+  // D = P0 kappa / (phi mu) ~ 3.7 m^2/s for d = 0.34 mm, rho = 0.5; k = 2 pi / 22.4 mm: D k^2 ~ 2.9e5
+  // 1/s. Decay over one e-folding time T = 1 / (D k^2) with n = 40 ... 640 steps.
+  const double T0 = [] {
+    const DecayResult probe = runXMode(1, 1e-9, 1.0, true);
+    return 1.0 / (probe.D * probe.k * probe.k);
+  }();
+  std::vector<double> err;
+  double analytic_err_fine = 0;
+  for (int n : {40, 80, 160, 320, 640}) {
+    const DecayResult r = runXMode(n, T0, 1.0, true);
+    const double semi = r.D * r.lambda_d, analytic = r.D * r.k * r.k;
+    // The mode is an exact eigenvector of the assembled operator: each step multiplies it by
+    // 1/(1 + h D lambda_d) up to the direct solver's round-off (1e-10 covers ~1e-13 per step with
+    // margin; a wrong face conductivity or capacity fails by >1e-3).
+    EXPECT_LT(r.per_step_err, 1e-10) << "n = " << n;
+    err.push_back(std::abs(r.rate - semi) / semi);
+    analytic_err_fine = std::abs(r.rate - analytic) / analytic;
+    std::printf("  n = %4d h = %.3e s: rate %.6e 1/s, D k^2 = %.6e, D lambda_d = %.6e, err vs analytic %.3e, "
+                "vs semi-discrete %.3e\n",
+                n, T0 / n, r.rate, analytic, semi, analytic_err_fine, err.back());
+  }
+  // At the finest h the rate is within 1 % of exp(-D k^2 t) (temporal error ~ h D k^2 / 2 = 0.08 %,
+  // spatial (k l)^2 / 12 = 0.08 %).
+  EXPECT_LT(analytic_err_fine, 0.01);
+  // Backward Euler is first order: halving h halves the temporal error (order in [0.9, 1.1]).
+  for (std::size_t q = 1; q < err.size(); ++q) {
+    const double order = std::log2(err[q - 1] / err[q]);
+    std::printf("  observed order in h: %.4f\n", order);
+    EXPECT_NEAR(order, 1.0, 0.1);
+  }
+}
+
+TEST(GasPressure, ThetaSchemeAmplification) {
+  // theta = 0.6: the mode is multiplied by (1 - 0.4 x) / (1 + 0.6 x) per step, x = h D lambda_d.
+  const DecayResult r = runXMode(20, 1e-5, 0.6, true);
+  EXPECT_LT(r.per_step_err, 1e-10);
+}
+
+TEST(GasPressure, NonlinearConductivityIsAFirstOrderCorrection) {
+  // With K = (P0 + p) kappa / mu and |p| = 1 Pa the rate moves by ~|p| / P0 = 1e-5 relative at most.
+  const double T = 3e-6;
+  const DecayResult lin = runXMode(40, T, 1.0, true), nl = runXMode(40, T, 1.0, false);
+  EXPECT_LT(std::abs(nl.rate / lin.rate - 1), 3e-5);
+  EXPECT_GT(std::abs(nl.rate / lin.rate - 1), 0.0);  // and it is really used
+}
+
+TEST(GasPressure, OpenTopWallModeDecays) {
+  // Closed bottom, open top (p = 0 on the top face): cos(k y) with k = pi / (2 H) is an exact discrete
+  // eigenvector (ghost -p_c). Per-step factor 1/(1 + h D lambda_d) to round-off.
+  ModeSetup m(4, 32);
+  GasSettings s = gasSettings(m.nx);
+  s.open_top = true;
+  s.linearised = true;
+  GasPhase gas(s, m.box, m.grains);
+  const double H = m.box.height, k = std::numbers::pi / (2 * H);
+  std::vector<double> mode(static_cast<std::size_t>(m.nx) * m.ny);
+  for (int j = 0; j < m.ny; ++j)
+    for (int i = 0; i < m.nx; ++i) mode[static_cast<std::size_t>(j) * m.nx + i] = std::cos(k * (j + 0.5) * m.l);
+  auto p = gas.pressureMutable();
+  for (std::size_t c = 0; c < mode.size(); ++c) p[c] = 100 * mode[c];
+  const double D = ModeSetup::diffusivity(gas, s);
+  const double lambda_d = 4.0 / (m.l * m.l) * std::pow(std::sin(k * m.l / 2), 2);
+  const double h = 1e-5, g = 1 / (1 + h * D * lambda_d);
+  double a = amplitude(gas.pressure(), mode);
+  for (int n = 0; n < 10; ++n) {
+    ASSERT_TRUE(gas.solvePressure(h).ok);
+    const double an = amplitude(gas.pressure(), mode);
+    EXPECT_NEAR(an / a / g, 1.0, 1e-10);  // the Neumann ghost instead would give factor 1 for k = 0
+    a = an;
+  }
+}
+
+const PressureSolverKind kAllSolvers[] = {PressureSolverKind::Cholmod, PressureSolverKind::Umfpack,
+                                          PressureSolverKind::Cg, PressureSolverKind::CgLagged};
+
+TEST(GasPressure, GasMassConservedWithFrozenGrains) {
+  // Frozen grains (v = 0, no smoothing update): sum_c phi_c l^2 (p^{n+1} - p^n) = h sum_c r_c, r the
+  // solver residual, because the closed-wall diffusion operator has zero column sums.
+  const CellBox box{0.014, 0.017};
+  const Grains g = gapPacking(box, 4e-3, 3);
+  for (PressureSolverKind kind : kAllSolvers) {
+    GasPhase gas(gasSettings(40, kind), box, g);
+    randomPressure(gas, 5, 200.0);
+    const double m0 = gas.gasMass();
+    double dev0 = 0, abs0 = 0;
+    const double l2 = gas.grid().l * gas.grid().l;
+    for (std::size_t c = 0; c < gas.pressure().size(); ++c) {
+      dev0 += gas.phi()[c] * gas.pressure()[c] * l2;
+      abs0 += gas.phi()[c] * std::abs(gas.pressure()[c]) * l2;
+    }
+    for (int n = 0; n < 50; ++n) ASSERT_TRUE(gas.solvePressure(1e-5).ok) << gas.lastSolveStatus().message;
+    double dev = 0;
+    for (std::size_t c = 0; c < gas.pressure().size(); ++c) dev += gas.phi()[c] * gas.pressure()[c] * l2;
+    const double drift = std::abs(gas.gasMass() - m0) / m0;
+    const double dev_drift = std::abs(dev - dev0) / abs0;
+    std::printf("  %-9s gas mass drift %.3e, deviation-part drift %.3e (of sum phi|p| dA)\n",
+                pressureSolverName(kind), drift, dev_drift);
+    // Required: 1e-9 relative of the gas mass (P0-dominated).
+    EXPECT_LT(drift, 1e-9);
+    // Stronger: the deviation part alone, relative to its own size. Direct solvers: round-off (~1e-14
+    // per step, 50 steps). CG stops at |r| < 1e-10 |b|; the mass error per step is bounded by
+    // h sqrt(N) |r| ~ 1e-10 sqrt(N) |phi l^2 p| ~ 1e-10 of sum phi |p| l^2, 50 steps -> 5e-9.
+    EXPECT_LT(dev_drift, kind == PressureSolverKind::Cg || kind == PressureSolverKind::CgLagged ? 5e-9 : 1e-11);
+  }
+}
+
+TEST(GasPressure, UniformFieldsStayUniform) {
+  // Uniform grains at rest and uniform p: no gradient, no flow, no source: p^{n+1} = p^n and no
+  // force. The direct solvers reproduce p to round-off (1e-12 relative); CG sees b = A p^n with the
+  // exact answer as its guess, so it stops at once.
+  ModeSetup m(20, 24);
+  for (PressureSolverKind kind : kAllSolvers) {
+    GasPhase gas(gasSettings(m.nx, kind), m.box, m.grains);
+    for (double &p : gas.pressureMutable()) p = 50.0;
+    for (int n = 0; n < 10; ++n) ASSERT_TRUE(gas.solvePressure(1e-5).ok);
+    for (double p : gas.pressure()) ASSERT_NEAR(p, 50.0, 50.0 * 1e-12) << pressureSolverName(kind);
+    for (double u : gas.ux()) ASSERT_EQ(u, 0.0);
+    Grains g = m.grains;
+    gas.applyPressureForce(g, 1e-5);
+    for (const Vec2 &v : g.v) {
+      // grad p is a difference of values equal to ~1e-12: F = V |grad p| / rho_eff, dv ~ 1e-14 m/s.
+      ASSERT_NEAR(v.x, 0.0, 1e-12);
+      ASSERT_NEAR(v.y, 0.0, 1e-12);
+    }
+  }
+}
+
+TEST(GasPressure, SolversAgreeOnOneStep) {
+  // Frozen grains over an air gap (kappa contrast ~70), random p: one step of each solver against
+  // CHOLMOD simplicial. No grain motion, so the advection terms (explicit in the symmetric solvers,
+  // implicit upwind in UMFPACK) vanish and all solve the same system. The system's condition number
+  // is ~1e4 (air-gap diffusion vs capacity), so CG's residual tolerance is set to 1e-13 for an error
+  // well below 1e-8; direct solvers agree to ~1e-14.
+  const CellBox box{0.014, 0.017};
+  const Grains g = gapPacking(box, 4e-3, 9);
+  auto stepWith = [&](PressureSolverKind kind, bool supernodal) {
+    GasSettings s = gasSettings(40, kind);
+    s.supernodal = supernodal;
+    s.tolerance = 1e-13;
+    GasPhase gas(s, box, g);
+    randomPressure(gas, 21, 300.0);
+    const PressureSolveStatus st = gas.solvePressure(1e-5);
+    EXPECT_TRUE(st.ok) << st.message;
+    return std::vector<double>(gas.pressure().begin(), gas.pressure().end());
+  };
+  const std::vector<double> ref = stepWith(PressureSolverKind::Cholmod, false);
+  struct Case {
+    PressureSolverKind kind;
+    bool supernodal;
+    const char *name;
+  };
+  for (Case c : {Case{PressureSolverKind::Cholmod, true, "cholmod-supernodal"},
+                 Case{PressureSolverKind::Umfpack, false, "umfpack"}, Case{PressureSolverKind::Cg, false, "cg"},
+                 Case{PressureSolverKind::CgLagged, false, "cg-lagged"}}) {
+    const double d = relDiff(stepWith(c.kind, c.supernodal), ref);
+    std::printf("  %-18s |p - p_cholmod| / |p_cholmod| = %.3e\n", c.name, d);
+    EXPECT_LT(d, 1e-8) << c.name;
+  }
+}
+
+TEST(GasPressure, SymmetricSolversAgreeWithMovingGrains) {
+  // Moving grains (advection and the -P div u source active): CHOLMOD, CG and CG-lagged solve the
+  // same symmetric system; 1e-8 relative as above. Several steps so that cg-lagged really uses a
+  // stale factor (lag 10: steps 2..5 reuse step 1's).
+  const CellBox box{0.014, 0.017};
+  Grains g = gapPacking(box, 4e-3, 13, 0.05);
+  auto run = [&](PressureSolverKind kind) {
+    GasSettings s = gasSettings(40, kind);
+    s.tolerance = 1e-13;
+    GasPhase gas(s, box, g);
+    for (int n = 0; n < 5; ++n) {
+      const PressureSolveStatus st = gas.solvePressure(1e-5);
+      EXPECT_TRUE(st.ok) << st.message;
+    }
+    return std::vector<double>(gas.pressure().begin(), gas.pressure().end());
+  };
+  const std::vector<double> ref = run(PressureSolverKind::Cholmod);
+  EXPECT_GT(maxAbs(ref), 1.0);  // the source term really made pressure
+  for (PressureSolverKind kind : {PressureSolverKind::Cg, PressureSolverKind::CgLagged}) {
+    const double d = relDiff(run(kind), ref);
+    std::printf("  %-9s with moving grains: rel. diff %.3e\n", pressureSolverName(kind), d);
+    EXPECT_LT(d, 1e-8);
+  }
+}
+
+TEST(GasPressure, LargeStepStaysFiniteAndBounded) {
+  // h = 1e-3 s, 100x the usual. Diffusion only (grains at rest): backward Euler with an M-matrix
+  // (positive diagonal, non-positive off-diagonals, diagonally dominant) obeys the discrete maximum
+  // principle, so max |p| cannot grow. Slack 1e-9 relative for the solvers' tolerance.
+  const CellBox box{0.014, 0.017};
+  const Grains g = gapPacking(box, 4e-3, 17);
+  for (PressureSolverKind kind : kAllSolvers) {
+    GasSettings s = gasSettings(40, kind);
+    s.max_iterations = 5000;  // the capacity term is 100x weaker: CG needs more iterations
+    GasPhase gas(s, box, g);
+    randomPressure(gas, 19, 500.0);
+    double pmax = maxAbs(gas.pressure());
+    for (int n = 0; n < 5; ++n) {
+      const PressureSolveStatus st = gas.solvePressure(1e-3);
+      EXPECT_TRUE(st.ok) << st.message;
+      const double m = maxAbs(gas.pressure());
+      ASSERT_TRUE(std::isfinite(m));
+      EXPECT_LE(m, pmax * (1 + 1e-9)) << pressureSolverName(kind) << " step " << n;
+      pmax = m;
+    }
+    std::printf("  %-9s h = 1e-3 s: max|p| after 5 steps %.3e Pa (initial 500)\n", pressureSolverName(kind), pmax);
+  }
+  // With moving grains at h = 1e-3 s the step is still finite and the solve succeeds.
+  const Grains moving0 = gapPacking(box, 4e-3, 23, 0.1);
+  for (PressureSolverKind kind : kAllSolvers) {
+    Grains moving = moving0;
+    GasSettings s = gasSettings(40, kind);
+    s.max_iterations = 5000;
+    GasPhase gas(s, box, moving);
+    for (int n = 0; n < 3; ++n) {
+      const PressureSolveStatus st = gas.solvePressure(1e-3);
+      EXPECT_TRUE(st.ok) << st.message;
+    }
+    for (double p : gas.pressure()) ASSERT_TRUE(std::isfinite(p));
+    gas.applyPressureForce(moving, 1e-3);
+    for (const Vec2 &v : moving.v) ASSERT_TRUE(std::isfinite(v.x) && std::isfinite(v.y));
+  }
+}
+
+TEST(GasPressure, SourceTermSignAndBalance) {
+  // Grains rising uniformly away from the bottom: the bottom row expands (p falls), the top row is
+  // compressed (p rises). Starting from p = 0 the -P div u source sums to zero over the cell (flux
+  // form, u . n = 0 on walls) and diffusion conserves, so sum phi l^2 p stays 0 to round-off.
+  ModeSetup m(20, 24);
+  Grains g = m.grains;
+  for (Vec2 &v : g.v) v = {0.0, 0.01};
+  GasPhase gas(gasSettings(m.nx), m.box, g);
+  ASSERT_TRUE(gas.solvePressure(1e-5).ok);
+  EXPECT_LT(gas.pBottom(), -1.0);
+  EXPECT_GT(gas.pTop(), 1.0);
+  double sum = 0, sabs = 0;
+  for (std::size_t c = 0; c < gas.pressure().size(); ++c) {
+    sum += gas.phi()[c] * gas.pressure()[c];
+    sabs += gas.phi()[c] * std::abs(gas.pressure()[c]);
+  }
+  EXPECT_LT(std::abs(sum) / sabs, 1e-12);
+  // A grain moving with the flow feels the pressure difference pushing it back (force down).
+  gas.applyPressureForce(g, 1e-5);
+  EXPECT_LT(g.v[static_cast<std::size_t>(12 * m.nx + 10)].y, 0.01);
+}
+
+TEST(GasPressure, NonConvergedSolveIsReported) {
+  // CG with 2 iterations on a 70x-contrast system cannot reach 1e-10: ok = false, with a message.
+  const CellBox box{0.014, 0.017};
+  GasSettings s = gasSettings(40, PressureSolverKind::Cg);
+  s.max_iterations = 2;
+  GasPhase gas(s, box, gapPacking(box, 4e-3, 29));
+  randomPressure(gas, 31, 100.0);
+  const PressureSolveStatus st = gas.solvePressure(1e-5);
+  EXPECT_FALSE(st.ok);
+  EXPECT_EQ(st.iterations, 2);
+  EXPECT_NE(st.message.find("not converged"), std::string::npos) << st.message;
+  for (double p : gas.pressure()) ASSERT_TRUE(std::isfinite(p));
+  // A non-positive time step is refused, not divided by.
+  EXPECT_FALSE(gas.solvePressure(0.0).ok);
+}
+
+TEST(GasPressure, NonPositiveAbsolutePressureIsReported) {
+  // P = P0 + p <= 0 somewhere (an exploded state): reported, and the step stays finite (K clamped at 0).
+  const CellBox box{0.014, 0.017};
+  GasPhase gas(gasSettings(40), box, gapPacking(box, 4e-3, 37));
+  gas.pressureMutable()[100] = -2 * 101325.0;
+  const PressureSolveStatus st = gas.solvePressure(1e-5);
+  EXPECT_FALSE(st.ok);
+  EXPECT_NE(st.message.find("P^n <= 0"), std::string::npos) << st.message;
+  for (double p : gas.pressure()) ASSERT_TRUE(std::isfinite(p));
+}
+
+}  // namespace
+}  // namespace gg
