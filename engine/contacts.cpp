@@ -80,8 +80,12 @@ struct RowMaker {
   double inv_h;
 
   bool activate(double gap, double u, double &bias) const {
-    if (gap >= prm.margin || gap + prm.gamma * prm.h * u > 0.0) return false;
-    bias = gap > 0.0 ? gap * inv_h : prm.restitution * std::min(u, 0.0);
+    if (gap >= prm.margin) return false;
+    if (!prm.predictive && gap > 0.0 && gap + prm.gamma * prm.h * u > 0.0) return false;
+    // Open: may close exactly within the step. Touching: Newton restitution, or, if larger, the
+    // separation speed that removes a fraction beta of the overlap per step (curvature and
+    // tolerance errors of the velocity-level scheme otherwise accumulate into overlap drift).
+    bias = gap > 0.0 ? gap * inv_h : std::min(prm.restitution * std::min(u, 0.0), prm.beta * gap * inv_h);
     return true;
   }
   void pair(uint32_t a, uint32_t b, std::vector<ContactRow> &out) const {

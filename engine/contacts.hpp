@@ -21,7 +21,7 @@ struct ContactRow {
   int32_t i, j;   // grain indices; j < 0 names a wall
   float nx, ny;   // unit normal (-)
   float w_inv;    // 1 / (1/m_i + 1/m_j) (kg)
-  float bias;     // e min(u^n, 0) when touching, g/h when open (m/s)
+  float bias;     // g/h when open; min(e min(u^n, 0), beta g/h) when touching (m/s)
   double p;       // normal impulse (N s), >= 0
 };
 static_assert(sizeof(ContactRow) == 32);
@@ -61,7 +61,9 @@ struct DetectParams {
   double h;                 // time step (s)
   double margin;            // gap margin delta (m)
   double restitution;       // e (-)
-  double gamma;             // activation: g + gamma h u <= 0
+  bool predictive;          // every candidate within the margin is a row
+  double gamma;             // otherwise: open pairs are active when g + gamma h u <= 0
+  double beta;              // overlap correction: u+ >= -beta g / h for g < 0
   bool walls;               // detect grain-wall contacts
   CellBox box;
 };

@@ -83,7 +83,12 @@ struct ContactSettings {
   ContactSolverKind solver = ContactSolverKind::Coloured;
   double relaxation = 1.0;        // over-relaxation factor of the projected GS update (-), 0 < w < 2
   double margin = 0.05;           // candidate gap margin delta, as a fraction of d_max (-)
-  double activation_gamma = 1.0;  // active when g + gamma h u^n <= 0 (-); 0.5 = Siconos, 0 = touching only
+  // Activation [MODEL §6]: with `predictive` every candidate pair within the margin is a row (open
+  // ones as u+ >= -g/h), so no contact that closes within the step is missed, even one closed by
+  // other impulses of the same step. Otherwise a pair is active when g + gamma h u^n <= 0.
+  bool predictive = true;
+  double activation_gamma = 0.5;  // (-) used when predictive = false; 0.5 = Siconos, 0 = touching only
+  double overlap_correction = 0.2;  // beta: an overlap g < 0 separates at >= beta |g| / h (-); 0 = pure Moreau-Jean
   int reorder_interval = 50;      // spatially reorder grains every this many steps (-); 0 = never
   int max_colours = 32;           // parallel colour budget before the serial overflow colour (-), <= 64
   bool stop_on_cap = false;       // true: a solve that hits the sweep cap stops the run cleanly

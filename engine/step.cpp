@@ -96,7 +96,8 @@ StepContext makeContext(const World &w) {
   double vmax = 0;
   for (const Vec2 &v : w.grains.v) vmax = std::max(vmax, dot(v, v));
   ctx.detect = {ctx.h, std::max(s.contacts.margin * w.d_max, 2.0 * std::sqrt(vmax) * ctx.h),
-                s.contacts.restitution, s.contacts.activation_gamma, s.walls.enabled, s.cell};
+                s.contacts.restitution, s.contacts.predictive, s.contacts.activation_gamma, s.contacts.overlap_correction,
+                s.walls.enabled, s.cell};
   ctx.solve = {s.contacts.tolerance, s.contacts.max_sweeps, s.contacts.relaxation};
   return ctx;
 }
