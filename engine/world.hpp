@@ -16,11 +16,24 @@
 
 namespace gg {
 
-// A bad scene or bad input: names the field, the value and what is allowed.
+// A bad scene or bad input: names the field, the value and what is allowed, and where it came
+// from when known (origin: a file path, "built-in scene X" or "--set k=v"; line and column in it,
+// 0 = unknown). what() reads "origin:line:column: field = value: allowed"; with an empty field
+// (a TOML syntax error) it reads "origin:line:column: allowed".
 struct SceneError : std::runtime_error {
   std::string field, value, allowed;
-  SceneError(std::string f, std::string v, std::string a)
-      : std::runtime_error(f + " = " + v + ": " + a), field(std::move(f)), value(std::move(v)), allowed(std::move(a)) {}
+  std::string origin;
+  int line = 0, column = 0;
+  SceneError(std::string f, std::string v, std::string a, std::string o = {}, int l = 0, int c = 0)
+      : std::runtime_error(message(f, v, a, o, l, c)), field(std::move(f)), value(std::move(v)),
+        allowed(std::move(a)), origin(std::move(o)), line(l), column(c) {}
+  static std::string message(const std::string &f, const std::string &v, const std::string &a,
+                             const std::string &o, int l, int c) {
+    std::string m = o;
+    if (!o.empty() && l > 0) m += ":" + std::to_string(l) + ":" + std::to_string(c);
+    if (!m.empty()) m += ": ";
+    return f.empty() ? m + a : m + f + " = " + v + ": " + a;
+  }
 };
 
 // The stages of MODEL §7, in execution order. Each stage is timed into StepProfile::seconds[stage].
