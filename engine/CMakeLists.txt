@@ -8,3 +8,13 @@ target_link_libraries(gasgrain_engine
   PUBLIC TBB::tbb Eigen3::Eigen SuiteSparse::SuiteSparse fmt::fmt
   PRIVATE gasgrain_warnings tomlplusplus::tomlplusplus HDF5::HDF5 PNG::PNG)
 target_compile_definitions(gasgrain_engine PUBLIC EIGEN_DONT_PARALLELIZE)
+
+# Built-in scenes: scenes/*.toml embedded as raw string literals in a generated source.
+file(GLOB builtin_scene_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scenes/*.toml)
+set(builtin_scenes_cpp ${CMAKE_CURRENT_BINARY_DIR}/builtin_scenes.cpp)
+add_custom_command(OUTPUT ${builtin_scenes_cpp}
+  COMMAND ${CMAKE_COMMAND} -DSCENE_DIR=${PROJECT_SOURCE_DIR}/scenes -DOUT=${builtin_scenes_cpp}
+          -P ${PROJECT_SOURCE_DIR}/cmake/EmbedScenes.cmake
+  DEPENDS ${builtin_scene_files} ${PROJECT_SOURCE_DIR}/cmake/EmbedScenes.cmake
+  COMMENT "Embedding built-in scenes" VERBATIM)
+target_sources(gasgrain_engine PRIVATE ${builtin_scenes_cpp})
