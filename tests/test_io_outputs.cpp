@@ -1,0 +1,260 @@
+// Run-directory outputs: series.csv header and rows, snapshot round trip, PNG coverage, the output
+// plan, atomic writes and the run-directory rules.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+
+#include "engine/io/atomic_file.hpp"
+#include "engine/io/png_frame.hpp"
+#include "engine/io/run_dir.hpp"
+#include "engine/io/run_driver.hpp"
+#include "engine/io/series.hpp"
+#include "engine/io/snapshot.hpp"
+#include "engine/setup.hpp"
+#include "engine/world.hpp"
+
+namespace gg {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TempDir {
+  fs::path path;
+  explicit TempDir(const std::string &name) {
+    path = fs::temp_directory_path() / ("gasgrain_test_" + std::to_string(::getpid()) + "_" + name);
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+std::vector<std::string> lines(const std::string &text) {
+  std::vector<std::string> out;
+  std::istringstream is(text);
+  for (std::string l; std::getline(is, l);) out.push_back(l);
+  return out;
+}
+
+TEST(Series, HeaderDocumentsEveryColumn) {
+  const auto dry = lines(seriesHeader(false));
+  ASSERT_EQ(dry.size(), 10u);
+  EXPECT_EQ(dry.back(), "t,step,n_grains,n_contacts,sweeps,residual,kinetic_energy,mean_vy,max_overlap");
+  EXPECT_EQ(dry[0].rfind("# t: s, ", 0), 0u) << dry[0];
+  EXPECT_EQ(dry[6].rfind("# kinetic_energy: J, ", 0), 0u) << dry[6];
+  const auto gas = lines(seriesHeader(true));
+  ASSERT_EQ(gas.size(), 14u);
+  EXPECT_EQ(gas.back(), dry.back() + ",p_bottom,p_top,gas_mass_drift,pressure_iters");
+  EXPECT_EQ(gas[9].rfind("# p_bottom: Pa, ", 0), 0u) << gas[9];
+}
+
+TEST(Series, RowsReadBackExactly) {
+  Observables o;
+  o.t = 0.1 + 0.2;
+  o.step = 30000;
+  o.n_grains = 160000;
+  o.n_contacts = 320001;
+  o.sweeps = 77;
+  o.residual = 1.0 / 3.0 * 1e-4;
+  o.kinetic_energy = 2.0 / 7.0 * 1e-9;
+  o.mean_vy = -1.0 / 9.0;
+  o.max_overlap = 1e-7 / 3.0;
+  o.gas_mass = 1.5;
+  o.p_bottom = 12.25;
+  const auto fields = [](const std::string &row) {
+    std::vector<double> v;
+    std::istringstream is(row);
+    for (std::string f; std::getline(is, f, ',');) v.push_back(std::strtod(f.c_str(), nullptr));
+    return v;
+  };
+  const auto v = fields(seriesRow(o, true, 1.0));
+  ASSERT_EQ(v.size(), 13u);
+  EXPECT_EQ(v[0], o.t);
+  EXPECT_EQ(v[1], 30000);
+  EXPECT_EQ(v[5], o.residual);
+  EXPECT_EQ(v[6], o.kinetic_energy);
+  EXPECT_EQ(v[7], o.mean_vy);
+  EXPECT_EQ(v[8], o.max_overlap);
+  EXPECT_EQ(v[9], 12.25);
+  EXPECT_DOUBLE_EQ(v[11], 0.5);  // gas_mass_drift = 1.5 / 1 - 1
+  EXPECT_EQ(fields(seriesRow(o, false, 0)).size(), 9u);
+}
+
+Scene smallDryScene() {
+  Scene s;
+  s.name = "io-test";
+  s.cell = {2e-3, 2e-3};
+  s.grains.source = GrainSource::Lattice;
+  s.grains.count = 60;
+  s.grains.band_height = 3e-4;
+  s.time.h = 1e-5;
+  s.time.end = 1e-4;
+  return s;
+}
+
+TEST(Snapshot, RoundTripInIdOrder) {
+  TempDir dir("snapshot");
+  World w = makeWorld(smallDryScene(), generateGrains(smallDryScene()));
+  for (int k = 0; k < 5; ++k) step(w);
+  // Scramble the array order: the snapshot must still list grains by id.
+  std::vector<uint32_t> order(w.grains.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = static_cast<uint32_t>(order.size() - 1 - k);
+  w.grains.permute(order);
+  const SnapshotRecord rec = writeSnapshot(dir.path, 7, w);
+  EXPECT_EQ(rec.file, "snap_000007.h5");
+  EXPECT_TRUE(fs::exists(dir.path / "snap_000007.xmf"));
+  const Snapshot s = readSnapshot(dir.path / rec.file);
+  EXPECT_EQ(s.t, w.t);
+  EXPECT_EQ(s.step, 5);
+  EXPECT_FALSE(s.has_fields);  // dry: no /fields group
+  ASSERT_EQ(s.x.size(), w.grains.size());
+  for (std::size_t k = 0; k < s.x.size(); ++k) {
+    const std::size_t i = w.grains.size() - 1 - k;  // grain with id k sits at array index n-1-k
+    ASSERT_EQ(s.id[k], k);
+    EXPECT_EQ(s.x[k], w.grains.x[i].x);
+    EXPECT_EQ(s.y[k], w.grains.x[i].y);
+    EXPECT_EQ(s.vx[k], w.grains.v[i].x);
+    EXPECT_EQ(s.vy[k], w.grains.v[i].y);
+    EXPECT_EQ(s.r[k], w.grains.radius[i]);
+    EXPECT_EQ(s.label[k], w.grains.label[i]);
+  }
+  const SnapshotRecord recs[] = {rec, rec};
+  writeSnapshotSeries(dir.path, recs);
+  std::ifstream in(dir.path / "series.xmf");
+  std::stringstream xml;
+  xml << in.rdbuf();
+  EXPECT_NE(xml.str().find("CollectionType=\"Temporal\""), std::string::npos);
+}
+
+TEST(PngFrame, DiscCoverageMatchesArea) {
+  // One disc of radius 10.3 px in a 100 x 100 px frame: the ink sums to pi R^2 within 1 %.
+  Grains g;
+  const CellBox box{1e-3, 1e-3};
+  const double px = box.width / 100, R = 10.3;
+  g.add({40.3 * px, 55.7 * px}, R * px);
+  const Image img = renderGrains(g, box, 100, ColourBy::None);
+  ASSERT_EQ(img.width, 100);
+  ASSERT_EQ(img.height, 100);
+  double ink = 0;
+  for (int k = 0; k < img.width * img.height; ++k) ink += 1.0 - img.rgb[3 * k] / 255.0;
+  EXPECT_NEAR(ink, std::numbers::pi * R * R, 0.01 * std::numbers::pi * R * R);
+  // Centre black, far corner white, an edge pixel grey (anti-aliased).
+  auto at = [&](int x, int y_up) { return img.rgb[3 * ((img.height - 1 - y_up) * img.width + x)]; };
+  EXPECT_EQ(at(40, 55), 0);
+  EXPECT_EQ(at(99, 0), 255);
+  int grey = 0;
+  for (int k = 0; k < img.width * img.height; ++k) grey += img.rgb[3 * k] > 10 && img.rgb[3 * k] < 245;
+  EXPECT_GT(grey, 20);
+}
+
+TEST(PngFrame, ColourByLabelAndWriteRead) {
+  TempDir dir("png");
+  Grains g;
+  const CellBox box{1e-3, 2e-3};
+  g.add({0.25e-3, 0.5e-3}, 0.2e-3, {}, 0);
+  g.add({0.75e-3, 1.5e-3}, 0.2e-3, {}, 1);
+  const Image img = renderGrains(g, box, 50, ColourBy::Label);
+  EXPECT_EQ(img.height, 100);  // follows the cell's aspect
+  writePng(dir.path / "f.png", img);
+  const Image back = readPng(dir.path / "f.png");
+  ASSERT_EQ(back.width, 50);
+  ASSERT_EQ(back.height, 100);
+  EXPECT_EQ(back.rgb, img.rgb);
+  auto rgb = [&](int x, int y_up) {
+    const int k = 3 * ((img.height - 1 - y_up) * img.width + x);
+    return std::array<int, 3>{img.rgb[k], img.rgb[k + 1], img.rgb[k + 2]};
+  };
+  EXPECT_NE(rgb(12, 25), rgb(37, 75));           // two labels, two colours
+  EXPECT_NE(rgb(12, 25), (std::array<int, 3>{0, 0, 0}));
+}
+
+TEST(OutputPlan, WholeStepsAndExtraTimes) {
+  Scene s;
+  s.time.h = 1e-5;
+  s.time.end = 0.05;
+  s.output.series_interval = 1e-3;
+  s.output.snapshot_interval = 0.01;
+  s.output.snapshot_times = {0.02, 0.005, 0.07};
+  s.output.frame_interval = 0;
+  const OutputPlan p = OutputPlan::fromScene(s);
+  EXPECT_EQ(p.end_step, 5000);
+  EXPECT_EQ(p.series_every, 100);
+  EXPECT_EQ(p.snapshot_every, 1000);
+  EXPECT_EQ(p.snapshot_steps, (std::vector<int64_t>{500, 2000}));  // 0.07 s is after the end
+  EXPECT_TRUE(p.snapshotDue(500));
+  EXPECT_TRUE(p.snapshotDue(3000));
+  EXPECT_FALSE(p.snapshotDue(2500));
+  EXPECT_FALSE(p.framesOn());
+}
+
+TEST(AtomicFile, FailedWriteLeavesTargetUntouched) {
+  TempDir dir("atomic");
+  const fs::path f = dir.path / "a.txt";
+  writeTextAtomically(f, "old\n");
+  EXPECT_THROW(writeAtomically(f,
+                               [](const fs::path &tmp) {
+                                 std::ofstream(tmp) << "half";
+                                 throw std::runtime_error("disk full");
+                               }),
+               std::runtime_error);
+  std::ifstream in(f);
+  std::string s;
+  std::getline(in, s);
+  EXPECT_EQ(s, "old");
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir.path), fs::directory_iterator()), 1);  // no temp left
+}
+
+TEST(RunDir, Rules) {
+  TempDir dir("rundir");
+  const fs::path run = dir.path / "run";
+  EXPECT_NO_THROW(checkRunDirectory(run, false));  // absent
+  fs::create_directories(run);
+  EXPECT_NO_THROW(checkRunDirectory(run, false));  // empty
+  std::ofstream(run / "notes.txt") << "mine\n";
+  EXPECT_THROW(checkRunDirectory(run, false), RunDirError);
+  EXPECT_THROW(checkRunDirectory(run, true), RunDirError);  // not a run directory: --force refuses too
+  std::ofstream(run / "scene.toml") << "name = \"x\"\n";
+  fs::create_directories(run / "snapshots");
+  std::ofstream(run / "snapshots" / "snap_000000.h5") << "x";
+  EXPECT_THROW(checkRunDirectory(run, false), RunDirError);
+  EXPECT_NO_THROW(checkRunDirectory(run, true));
+  prepareRunDirectory(run, true);
+  EXPECT_FALSE(fs::exists(run / "scene.toml"));
+  EXPECT_FALSE(fs::exists(run / "snapshots"));
+  EXPECT_TRUE(fs::exists(run / "notes.txt"));  // only gasgrain's outputs are removed
+  std::ofstream(dir.path / "file") << "x";
+  EXPECT_THROW(checkRunDirectory(dir.path / "file", true), RunDirError);
+}
+
+TEST(RunDriver, WritesPlannedOutputsAndSummary) {
+  TempDir dir("driver");
+  Scene s = smallDryScene();
+  s.output.series_interval = 2e-5;  // every 2 steps
+  s.output.snapshot_interval = 5e-5;
+  s.output.frame_interval = 0;
+  s.output.frame_width = 64;
+  const fs::path run = dir.path / "run";
+  prepareRunDirectory(run, false);
+  std::ostringstream log;
+  RunOptions opts;
+  opts.log = &log;
+  RunDriver d(makeWorld(s, generateGrains(s)), run, opts);
+  const RunSummary sum = d.run();
+  EXPECT_EQ(sum.end, RunEnd::Completed);
+  EXPECT_EQ(sum.steps, 10);
+  EXPECT_EQ(sum.series_rows, 6u);  // steps 0, 2, 4, 6, 8, 10
+  EXPECT_EQ(sum.snapshots, 3u);    // steps 0, 5, 10
+  EXPECT_EQ(sum.frames, 0u);
+  EXPECT_FALSE(fs::exists(run / "frames"));
+  EXPECT_TRUE(fs::exists(run / "scene.toml"));
+  EXPECT_NE(log.str().find("completed at t = 0.0001 s (step 10)"), std::string::npos) << log.str();
+  EXPECT_NE(log.str().find("contact_solve"), std::string::npos) << log.str();
+}
+
+}  // namespace
+}  // namespace gg
