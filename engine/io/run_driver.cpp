@@ -82,14 +82,14 @@ struct RunDriver::Reporter {
     const auto now = Clock::now();
     if (s.count <= kWarnFirst) {
       last_line = now;
-      std::string l = fmt::format("gasgrain: warning: {} at step {}, t = {} s{}", what, step, t, detail);
+      std::string l = fmt::format("gasgrain: warning: {} at step {}, t = {:.9g} s{}", what, step, t, detail);
       if (s.count == kWarnFirst) l += fmt::format(" (further ones are counted and reported every {} s)", kWarnEverySeconds);
       return l;
     }
     ++unreported;
     if (std::chrono::duration<double>(now - last_line).count() < kWarnEverySeconds) return {};
     last_line = now;
-    std::string l = fmt::format("gasgrain: warning: {} {} more times (latest at step {}, t = {} s{}); {} in all", what,
+    std::string l = fmt::format("gasgrain: warning: {} {} more times (latest at step {}, t = {:.9g} s{}); {} in all", what,
                                 unreported, step, t, detail, s.count);
     unreported = 0;
     return l;
@@ -107,17 +107,18 @@ RunDriver::RunDriver(World world, const std::filesystem::path &dir, RunOptions o
 RunDriver::~RunDriver() = default;
 
 void RunDriver::start() {
-  t_start_ = t_progress_ = Clock::now();
-  progress_step_ = w_.step;
+  t_start_ = Clock::now();
   writeTextAtomically(paths_.scene(), sceneToToml(w_.scene));
   if (plan_.snapshotsOn()) std::filesystem::create_directories(paths_.snapshots());
   if (plan_.framesOn()) std::filesystem::create_directories(paths_.frames());
   series_ = std::make_unique<SeriesWriter>(paths_.series(), w_.gas != nullptr);
-  if (w_.gas) gas_mass0_ = w_.gas->gasMass();
-  series_->setGasMass0(gas_mass0_);
+  if (w_.gas) st_.gas_mass0 = w_.gas->gasMass();
+  series_->setGasMass0(st_.gas_mass0);
   started_ = true;
   writeOutputs(w_.step >= plan_.end_step);
   if (w_.step >= plan_.end_step) end(RunEnd::Completed, {});
+  t_progress_ = Clock::now();  // the first rate excludes the initial outputs
+  progress_step_ = w_.step;
 }
 
 void RunDriver::end(RunEnd why, std::string reason) {
@@ -131,7 +132,7 @@ bool RunDriver::advance() {
   if (ended_) return false;
   if (stop_requested_.load(std::memory_order_relaxed)) {
     writeOutputs(true);
-    end(RunEnd::StopRequested, fmt::format("stop requested at step {}, t = {} s", w_.step, w_.t));
+    end(RunEnd::StopRequested, fmt::format("stop requested at step {}, t = {:.9g} s", w_.step, w_.t));
     return false;
   }
   step(w_);
@@ -147,7 +148,7 @@ bool RunDriver::advance() {
     if (!line.empty() && opts_.log) { clearProgress(); *opts_.log << line << "\n" << std::flush; }
     if (w_.scene.contacts.stop_on_cap && !stop) {
       stop = true;
-      end(RunEnd::StoppedOnCap, fmt::format("the contact solve hit the sweep cap at step {}, t = {} s, and "
+      end(RunEnd::StoppedOnCap, fmt::format("the contact solve hit the sweep cap at step {}, t = {:.9g} s, and "
                                             "contacts.stop_on_cap = true", w_.step, w_.t));
     }
   }
@@ -157,7 +158,7 @@ bool RunDriver::advance() {
     if (!line.empty() && opts_.log) { clearProgress(); *opts_.log << line << "\n" << std::flush; }
     if (w_.scene.gas.stop_on_failure && !stop) {
       stop = true;
-      end(RunEnd::StoppedOnPressureFailure, fmt::format("the pressure solve failed at step {}, t = {} s, and "
+      end(RunEnd::StoppedOnPressureFailure, fmt::format("the pressure solve failed at step {}, t = {:.9g} s, and "
                                                         "gas.stop_on_failure = true", w_.step, w_.t));
     }
   }
@@ -170,19 +171,20 @@ bool RunDriver::advance() {
 
 void RunDriver::writeOutputs(bool last) {
   const int64_t s = w_.step;
-  if ((plan_.seriesDue(s) || last || s == 0) && series_step_ != s) {
+  if ((plan_.seriesDue(s) || last || s == 0) && st_.series_step != s) {
     series_->append(observe(w_));
-    series_step_ = s;
+    st_.series_step = s;
+    st_.series_rows = series_->rows();
   }
-  if (plan_.snapshotsOn() && (plan_.snapshotDue(s) || last) && snapshot_step_ != s) {
-    snapshots_.push_back(writeSnapshot(paths_.snapshots(), static_cast<int>(snapshots_.size()), w_));
-    writeSnapshotSeries(paths_.snapshots(), snapshots_);
-    snapshot_step_ = s;
+  if (plan_.snapshotsOn() && (plan_.snapshotDue(s) || last) && st_.snapshot_step != s) {
+    st_.snapshots.push_back(writeSnapshot(paths_.snapshots(), static_cast<int>(st_.snapshots.size()), w_));
+    writeSnapshotSeries(paths_.snapshots(), st_.snapshots);
+    st_.snapshot_step = s;
   }
-  if (plan_.framesOn() && (plan_.frameDue(s) || last) && frame_step_ != s) {
-    writePng(paths_.frame(frame_index_++), renderGrains(w_.grains, w_.scene.cell, w_.scene.output.frame_width,
+  if (plan_.framesOn() && (plan_.frameDue(s) || last) && st_.frame_step != s) {
+    writePng(paths_.frame(st_.frames++), renderGrains(w_.grains, w_.scene.cell, w_.scene.output.frame_width,
                                                         w_.scene.output.colour_by));
-    frame_step_ = s;
+    st_.frame_step = s;
   }
 }
 
@@ -219,9 +221,9 @@ RunSummary RunDriver::finish() {
   sum_.final_step = w_.step;
   sum_.final_t = w_.t;
   sum_.wall_seconds = std::chrono::duration<double>(Clock::now() - t_start_).count();
-  sum_.series_rows = series_->rows();
-  sum_.snapshots = snapshots_.size();
-  sum_.frames = static_cast<std::size_t>(frame_index_);
+  sum_.series_rows = st_.series_rows;
+  sum_.snapshots = st_.snapshots.size();
+  sum_.frames = static_cast<std::size_t>(st_.frames);
   if (opts_.log) {
     if (!sum_.stop_reason.empty()) *opts_.log << "gasgrain: " << sum_.stop_reason << "\n";
     if (opts_.summary) *opts_.log << summaryText();
@@ -239,7 +241,7 @@ RunSummary RunDriver::run() {
 
 std::string RunDriver::summaryText() const {
   const RunSummary &s = sum_;
-  std::string out = fmt::format("gasgrain: {} at t = {} s (step {}): {} steps in {:.2f} s wall, {:.1f} steps/s\n",
+  std::string out = fmt::format("gasgrain: {} at t = {:.9g} s (step {}): {} steps in {:.2f} s wall, {:.1f} steps/s\n",
                                 runEndName(s.end), w_.t, w_.step, s.steps, s.wall_seconds,
                                 s.wall_seconds > 0 ? static_cast<double>(s.steps) / s.wall_seconds : 0.0);
   double in_step = 0;
@@ -253,14 +255,14 @@ std::string RunDriver::summaryText() const {
                      std::max(0.0, s.wall_seconds - in_step));
   auto incidents = [](const Incidents &i) {
     if (i.count == 0) return std::string("0");
-    return fmt::format("{} (first at step {}, t = {} s; last at step {}, t = {} s)", i.count, i.first_step, i.first_t,
+    return fmt::format("{} (first at step {}, t = {:.9g} s; last at step {}, t = {:.9g} s)", i.count, i.first_step, i.first_t,
                        i.last_step, i.last_t);
   };
   out += fmt::format("gasgrain:   contact solves at the sweep cap ({} sweeps): {}\n", w_.scene.contacts.max_sweeps,
                      incidents(s.sweep_cap));
   if (w_.gas) out += fmt::format("gasgrain:   failed pressure solves: {}\n", incidents(s.pressure_failure));
   out += fmt::format("gasgrain:   wrote {} series rows, {} snapshots, {} frames to {}\n", series_ ? series_->rows() : 0,
-                     snapshots_.size(), frame_index_, paths_.dir.string());
+                     st_.snapshots.size(), st_.frames, paths_.dir.string());
   return out;
 }
 

@@ -73,6 +73,17 @@ struct RunSummary {
   std::string stop_reason;        // when end != Completed
 };
 
+// The driver's state beyond the World: with the World, what a checkpoint stores so that --resume
+// continues bit-identically, appends to the same outputs and never rewrites one already written.
+struct DriverState {
+  std::vector<SnapshotRecord> snapshots;  // written so far (series.xmf lists them)
+  int frames = 0;                         // frames written so far (next index)
+  int64_t series_step = -1, snapshot_step = -1, frame_step = -1;  // last step written (-1 none)
+  std::size_t series_rows = 0;
+  double gas_mass0 = 0;                   // gas mass at t = 0 (Pa m^2): gas_mass_drift's reference
+  RunSummary totals;                      // steps, stage times and incidents so far
+};
+
 class RunDriver {
  public:
   // `dir` must have been prepared (prepareRunDirectory); `world` is validated (makeWorld).
@@ -95,6 +106,7 @@ class RunDriver {
 
   const World &world() const { return w_; }
   const OutputPlan &plan() const { return plan_; }
+  const DriverState &state() const { return st_; }
 
  private:
   using Clock = std::chrono::steady_clock;
@@ -111,11 +123,8 @@ class RunDriver {
   RunOptions opts_;
   OutputPlan plan_;
   std::unique_ptr<SeriesWriter> series_;
-  std::vector<SnapshotRecord> snapshots_;
-  int frame_index_ = 0;
-  int64_t series_step_ = -1, snapshot_step_ = -1, frame_step_ = -1;  // last step written (-1 none)
-  double gas_mass0_ = 0;
-  RunSummary sum_;
+  DriverState st_;
+  RunSummary &sum_ = st_.totals;
   bool started_ = false, ended_ = false;
   std::atomic<bool> stop_requested_{false};
   Clock::time_point t_start_, t_progress_;
