@@ -55,9 +55,9 @@ int runCommand(const RunArgs &a) {
         throw SceneError("--until", fmt::format("{}", a.until), "must be a positive, finite end time (s)");
       scene.time.end = a.until;
     }
+    checkRunDirectory(a.out, a.force);  // cheap, so before a packing that may take minutes to make
     Grains grains = initialGrains(scene, &std::cerr);
     world = makeWorld(scene, std::move(grains));
-    checkRunDirectory(a.out, a.force);
   } catch (const SceneError &e) {
     std::cerr << "gasgrain run: error: " << e.what() << "\n";
     return 2;
