@@ -322,6 +322,92 @@ TEST(GasPressure, SymmetricSolversAgreeWithMovingGrains) {
   }
 }
 
+// The discrete equation of MODEL §5 written row by row, independently of the column-wise assembly:
+// returns max_c |residual_c| / max_c |capacity term scale|, for p^n -> p^{n+1}.
+double stepResidual(const GasPhase &gas, const GasSettings &s, const std::vector<double> &pn,
+                    std::span<const double> p1, double h, bool implicit_upwind) {
+  const GasGrid &g = gas.grid();
+  const int nx = g.nx, ny = g.ny;
+  const double l = g.l, th = s.theta;
+  auto K = [&](int c) { return (s.linearised ? s.p0 : s.p0 + pn[c]) * gas.kappa()[c] / s.viscosity; };
+  auto harm = [](double a, double b) { return 2 * a * b / (a + b); };
+  const bool open[4] = {s.open_bottom, s.open_left, s.open_right, s.open_top};  // S, W, E, N
+  double worst = 0, scale = 0;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const int c = j * nx + i;
+      const int di[4] = {0, -1, 1, 0}, dj[4] = {-1, 0, 0, 1};
+      const double phic = gas.phi()[c], uxc = gas.ux()[c], uyc = gas.uy()[c];
+      double flux1 = 0, flux0 = 0, div = 0;
+      double ghost1[4], ghost0[4];
+      for (int f = 0; f < 4; ++f) {
+        const int ii = i + di[f], jj = j + dj[f];
+        const bool inside = ii >= 0 && ii < nx && jj >= 0 && jj < ny;
+        if (inside) {
+          const int nb = jj * nx + ii;
+          const double Kf = harm(K(c), K(nb));
+          flux1 += Kf * (p1[nb] - p1[c]);
+          flux0 += Kf * (pn[nb] - pn[c]);
+          ghost1[f] = p1[nb];
+          ghost0[f] = pn[nb];
+          const double un = f == 0 || f == 3 ? 0.5 * (uyc + gas.uy()[nb]) : 0.5 * (uxc + gas.ux()[nb]);
+          div += (f == 0 || f == 1 ? -un : un) * l;
+        } else {
+          flux1 += open[f] ? 2 * K(c) * (0 - p1[c]) : 0.0;
+          flux0 += open[f] ? 2 * K(c) * (0 - pn[c]) : 0.0;
+          ghost1[f] = open[f] ? -p1[c] : p1[c];
+          ghost0[f] = open[f] ? -pn[c] : pn[c];
+        }
+      }
+      double adv;
+      if (implicit_upwind) {
+        const double gx = uxc > 0 ? (p1[c] - ghost1[1]) / l : (ghost1[2] - p1[c]) / l;
+        const double gy = uyc > 0 ? (p1[c] - ghost1[0]) / l : (ghost1[3] - p1[c]) / l;
+        adv = l * l * phic * (uxc * gx + uyc * gy);
+      } else {
+        adv = l * l * phic * (uxc * (ghost0[2] - ghost0[1]) + uyc * (ghost0[3] - ghost0[0])) / (2 * l);
+      }
+      const double cap = phic * l * l / h;
+      const double r = cap * (p1[c] - pn[c]) - th * flux1 - (1 - th) * flux0 + adv + (s.p0 + pn[c]) * div;
+      worst = std::max(worst, std::abs(r));
+      scale = std::max(scale, std::abs(cap * p1[c]) + std::abs((s.p0 + pn[c]) * div));
+    }
+  return worst / scale;
+}
+
+TEST(GasPressure, SolutionsSatisfyTheDiscreteEquation) {
+  // Moving grains over an air gap, two open walls, theta = 0.8: the symmetric solvers' p^{n+1} must
+  // satisfy the row-wise equation with explicit central advection, UMFPACK's the one with implicit
+  // upwind advection. Residual relative to the largest term ~1e-12 for direct solvers (round-off of
+  // terms up to 1e5 Pa x l); CG at tolerance 1e-13 reaches ~1e-10 in this max-norm (after ~500
+  // iterations its recursively updated residual drifts from the true one). 1e-9 separates that from
+  // any wrong coefficient (a wrong sign or factor gives >1e-4).
+  const CellBox box{0.014, 0.017};
+  const Grains g = gapPacking(box, 4e-3, 41, 0.05);
+  for (PressureSolverKind kind : kAllSolvers) {
+    for (bool other_scheme : {false, true}) {
+      GasSettings s = gasSettings(40, kind);
+      s.theta = 0.8;
+      s.open_left = s.open_top = true;
+      s.tolerance = 1e-13;
+      GasPhase gas(s, box, g);
+      randomPressure(gas, 43, 100.0);
+      const std::vector<double> pn(gas.pressure().begin(), gas.pressure().end());
+      const double h = 2e-5;
+      ASSERT_TRUE(gas.solvePressure(h).ok) << gas.lastSolveStatus().message;
+      const bool upwind = kind == PressureSolverKind::Umfpack;
+      const double r = stepResidual(gas, s, pn, gas.pressure(), h, upwind != other_scheme);
+      if (!other_scheme) {
+        std::printf("  %-9s relative residual of the discrete equation %.3e\n", pressureSolverName(kind), r);
+        EXPECT_LT(r, 1e-9) << pressureSolverName(kind);
+      } else {
+        // The other advection scheme must NOT fit: shows that the check sees the advection terms.
+        EXPECT_GT(r, 1e-7) << pressureSolverName(kind);
+      }
+    }
+  }
+}
+
 TEST(GasPressure, LargeStepStaysFiniteAndBounded) {
   // h = 1e-3 s, 100x the usual. Diffusion only (grains at rest): backward Euler with an M-matrix
   // (positive diagonal, non-positive off-diagonals, diagonally dominant) obeys the discrete maximum

@@ -1,6 +1,6 @@
 // Assembly of the pressure system (see pressure_system.hpp for the discretisation).
-// Parallel invariant: the loop runs over grid rows; node c writes only b[c] and the entries (c, *) of
-// the matrix, whose positions are disjoint across c. Every value is a pure function of the inputs.
+// Parallel invariant: the loops run over grid rows; node c writes only its faces fE[c], fN[c], b[c] and
+// column c of the matrix (contiguous, disjoint across c). Every value is a pure function of the inputs.
 #include "engine/gas/pressure_system.hpp"
 
 #include <tbb/blocked_range.h>
@@ -37,97 +37,107 @@ PressureSystemBuilder::PressureSystemBuilder(const GasGrid &grid, std::array<boo
   A_.setFromTriplets(t.begin(), t.end());
   A_.makeCompressed();
 
-  // Position of entry (row c, column nb) inside column nb's storage.
-  auto find = [&](int row, int col) {
-    const int *outer = A_.outerIndexPtr(), *inner = A_.innerIndexPtr();
-    const int *b = inner + outer[col], *e = inner + outer[col + 1];
-    const int *it = std::lower_bound(b, e, row);
-    if (it == e || *it != row) throw std::logic_error("pressure pattern: missing entry");
-    return static_cast<int>(it - inner);
-  };
-  pos_.assign(static_cast<std::size_t>(5) * n, -1);
+  // assemble() writes each column in row order S, W, C, E, N; check that this is the stored layout.
+  const int *outer = A_.outerIndexPtr(), *inner = A_.innerIndexPtr();
   for (int j = 0; j < ny; ++j)
     for (int i = 0; i < nx; ++i) {
       const int c = j * nx + i;
-      int *q = &pos_[static_cast<std::size_t>(5) * c];
-      if (j > 0) q[S] = find(c, c - nx);
-      if (i > 0) q[W] = find(c, c - 1);
-      q[C] = find(c, c);
-      if (i < nx - 1) q[E] = find(c, c + 1);
-      if (j < ny - 1) q[N] = find(c, c + nx);
+      int k = outer[c];
+      auto expect = [&](bool has, int row) {
+        if (has && inner[k++] != row) throw std::logic_error("pressure pattern: unexpected column layout");
+      };
+      expect(j > 0, c - nx);
+      expect(i > 0, c - 1);
+      expect(true, c);
+      expect(i < nx - 1, c + 1);
+      expect(j < ny - 1, c + nx);
+      if (k != outer[c + 1]) throw std::logic_error("pressure pattern: unexpected column length");
     }
+  fE_.assign(static_cast<std::size_t>(n), 0.0);
+  fN_.assign(static_cast<std::size_t>(n), 0.0);
 }
 
 void PressureSystemBuilder::assemble(const PressureAssemblyInput &in, Eigen::VectorXd &b) {
   const int nx = g_.nx, ny = g_.ny;
   const double l = g_.l, l2 = l * l, inv2l = 0.5 / l;
   const double theta = in.theta, expl = 1.0 - theta, inv_h = 1.0 / in.h;
-  const bool implicit_adv = in.system == PressureSystem::NonSymmetric;
+  const bool nonsym = in.system == PressureSystem::NonSymmetric;
   const bool openL = open_[0], openR = open_[1], openB = open_[2], openT = open_[3];
   const double *K = in.K.data(), *phi = in.phi.data(), *ux = in.ux.data(), *uy = in.uy.data(), *p = in.p.data();
   const double p0 = in.p0;
+  double *fE = fE_.data(), *fN = fN_.data();
   double *val = A_.valuePtr();
+  const int *outer = A_.outerIndexPtr();
   double *rhs_out = b.data();
-  const int *pos = pos_.data();
 
+  // Face conductivities, each face once: fE[c] between c and c+1, fN[c] between c and c+nx (0 on walls).
   tbb::parallel_for(tbb::blocked_range<int>(0, ny), [=](const tbb::blocked_range<int> &rows) {
     for (int j = rows.begin(); j != rows.end(); ++j) {
+      const int c0 = j * nx;
+      for (int i = 0; i < nx - 1; ++i) fE[c0 + i] = harmonic(K[c0 + i], K[c0 + i + 1]);
+      fE[c0 + nx - 1] = 0.0;
+      if (j < ny - 1)
+        for (int i = 0; i < nx; ++i) fN[c0 + i] = harmonic(K[c0 + i], K[c0 + nx + i]);
+      else
+        for (int i = 0; i < nx; ++i) fN[c0 + i] = 0.0;
+    }
+  });
+
+  // One node per iteration: its equation (diagonal, b) and its column of A, written contiguously in
+  // pattern order S, W, C, E, N. Column c holds the coefficients of p_c in the equations of c's
+  // neighbours: -theta K_f (symmetric diffusion) plus, for the non-symmetric system, that neighbour's
+  // upwind advection towards c.
+  tbb::parallel_for(tbb::blocked_range<int>(0, ny), [=](const tbb::blocked_range<int> &rows) {
+    for (int j = rows.begin(); j != rows.end(); ++j) {
+      const bool hasS = j > 0, hasN = j < ny - 1;
       for (int i = 0; i < nx; ++i) {
         const int c = j * nx + i;
-        const bool has[5] = {j > 0, i > 0, true, i < nx - 1, j < ny - 1};
-        const int nb[5] = {c - nx, c - 1, c, c + 1, c + nx};
-        const bool open[5] = {openB, openL, false, openR, openT};
+        const bool hasW = i > 0, hasE = i < nx - 1;
         const double pc = p[c], Kc = K[c], phc = phi[c];
+        const double kE = fE[c], kW = hasW ? fE[c - 1] : 0.0, kN = fN[c], kS = hasS ? fN[c - nx] : 0.0;
+        // p^n at the neighbours, or the ghost value: p_c (closed wall), -p_c (open wall).
+        const double pE = hasE ? p[c + 1] : (openR ? -pc : pc);
+        const double pW = hasW ? p[c - 1] : (openL ? -pc : pc);
+        const double pN = hasN ? p[c + nx] : (openT ? -pc : pc);
+        const double pS = hasS ? p[c - nx] : (openB ? -pc : pc);
+        // Open walls: 2 K_c (0 - p_c) over the half cell.
+        const double kWall = 2.0 * Kc * ((!hasE && openR) + (!hasW && openL) + (!hasN && openT) + (!hasS && openB));
         const double m = phc * l2 * inv_h;
-        double diag = m, rhs = m * pc, lap = 0.0;
-        double off[5] = {0, 0, 0, 0, 0};
-        double pg[5];  // neighbour or ghost values of p^n
-        for (int s : {S, W, E, N}) {
-          if (has[s]) {
-            const double Kf = harmonic(Kc, K[nb[s]]);
-            off[s] -= theta * Kf;
-            diag += theta * Kf;
-            lap += Kf * (p[nb[s]] - pc);
-            pg[s] = p[nb[s]];
-          } else if (open[s]) {
-            diag += theta * 2.0 * Kc;
-            lap -= 2.0 * Kc * pc;
-            pg[s] = -pc;
-          } else {
-            pg[s] = pc;
-          }
-        }
-        // Advection phi u . grad p.
-        if (!implicit_adv) {
-          const double gx = (pg[E] - pg[W]) * inv2l, gy = (pg[N] - pg[S]) * inv2l;
-          rhs -= l2 * phc * (ux[c] * gx + uy[c] * gy);
-        } else {
-          // Upwind: a (p_c - p_up) for a > 0, a (p_down - p_c) for a < 0; a ghost gives 0 (closed)
-          // or doubles the diagonal term (open, p_ghost = -p_c).
-          auto upwind = [&](double a, int lo, int hi) {
-            if (a > 0) {
-              if (has[lo]) { diag += a; off[lo] -= a; }
-              else if (open[lo]) diag += 2.0 * a;
-            } else if (a < 0) {
-              if (has[hi]) { diag -= a; off[hi] += a; }
-              else if (open[hi]) diag -= 2.0 * a;
-            }
-          };
-          upwind(l * phc * ux[c], W, E);
-          upwind(l * phc * uy[c], S, N);
-        }
+        double diag = m + theta * (kE + kW + kN + kS + kWall);
+        double rhs = m * pc;
+        if (expl != 0.0)
+          rhs += expl * (kE * (pE - pc) + kW * (pW - pc) + kN * (pN - pc) + kS * (pS - pc) - kWall * pc);
         // Source -P_c l^2 div u, flux form with u . n = 0 on the walls.
-        const double uE = has[E] ? 0.5 * (ux[c] + ux[c + 1]) : 0.0;
-        const double uW = has[W] ? 0.5 * (ux[c - 1] + ux[c]) : 0.0;
-        const double uN = has[N] ? 0.5 * (uy[c] + uy[c + nx]) : 0.0;
-        const double uS = has[S] ? 0.5 * (uy[c - nx] + uy[c]) : 0.0;
+        const double uE = hasE ? 0.5 * (ux[c] + ux[c + 1]) : 0.0;
+        const double uW = hasW ? 0.5 * (ux[c - 1] + ux[c]) : 0.0;
+        const double uN = hasN ? 0.5 * (uy[c] + uy[c + nx]) : 0.0;
+        const double uS = hasS ? 0.5 * (uy[c - nx] + uy[c]) : 0.0;
         rhs -= (p0 + pc) * l * ((uE - uW) + (uN - uS));
-        if (expl != 0.0) rhs += expl * lap;
 
-        const int *q = pos + static_cast<std::size_t>(5) * c;
-        val[q[C]] = diag;
-        for (int s : {S, W, E, N})
-          if (has[s]) val[q[s]] = off[s];
+        double oS = -theta * kS, oW = -theta * kW, oE = -theta * kE, oN = -theta * kN;
+        if (!nonsym) {
+          // Explicit advection phi u . grad p^n, central differences.
+          rhs -= l2 * phc * (ux[c] * (pE - pW) + uy[c] * (pN - pS)) * inv2l;
+        } else {
+          // Implicit upwind: a (p_c - p_up) for a > 0, a (p_down - p_c) for a < 0, a = l phi u; at a
+          // wall the ghost gives 0 (closed) or 2 a p_c (open).
+          const double ax = l * phc * ux[c], ay = l * phc * uy[c];
+          if (ax > 0) diag += hasW ? ax : (openL ? 2.0 * ax : 0.0);
+          if (ax < 0) diag -= hasE ? ax : (openR ? 2.0 * ax : 0.0);
+          if (ay > 0) diag += hasS ? ay : (openB ? 2.0 * ay : 0.0);
+          if (ay < 0) diag -= hasN ? ay : (openT ? 2.0 * ay : 0.0);
+          // Neighbours' upwind terms that involve p_c (column c).
+          if (hasS) oS += std::min(l * phi[c - nx] * uy[c - nx], 0.0);   // S's downstream neighbour is c
+          if (hasW) oW += std::min(l * phi[c - 1] * ux[c - 1], 0.0);
+          if (hasE) oE -= std::max(l * phi[c + 1] * ux[c + 1], 0.0);      // E's upstream neighbour is c
+          if (hasN) oN -= std::max(l * phi[c + nx] * uy[c + nx], 0.0);
+        }
+        double *col = val + outer[c];
+        if (hasS) *col++ = oS;
+        if (hasW) *col++ = oW;
+        *col++ = diag;
+        if (hasE) *col++ = oE;
+        if (hasN) *col = oN;
         rhs_out[c] = rhs;
       }
     }

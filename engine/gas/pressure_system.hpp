@@ -15,8 +15,8 @@
 //    in the matrix (same ghosts), backward Euler.
 //
 // The 5-point pattern is built once; assemble() writes the values straight into the matrix's value
-// array through a precomputed position table, in parallel over rows (each row writes only its own
-// entries), so results do not depend on the number of workers and nothing is allocated per step.
+// array, column by column in the stored order (checked at construction), in parallel over rows, so
+// results do not depend on the number of workers and nothing is allocated per step.
 #include <Eigen/SparseCore>
 #include <array>
 #include <span>
@@ -48,11 +48,10 @@ class PressureSystemBuilder {
   void assemble(const PressureAssemblyInput &in, Eigen::VectorXd &b);
 
  private:
-  enum Slot { S = 0, W = 1, C = 2, E = 3, N = 4 };
   GasGrid g_;
   std::array<bool, 4> open_;
   PressureMatrix A_;
-  std::vector<int> pos_;  // 5 per node: index in A_.valuePtr() of entry (row c, column nb), -1 if none
+  std::vector<double> fE_, fN_;  // face conductivities: east face and north face of each node (m^2/s)
 };
 
 }  // namespace gg

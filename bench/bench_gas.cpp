@@ -1,0 +1,152 @@
+// Gas-phase benchmarks on the paper's cell (56 mm x 68 mm) with a synthetic packing: a jittered
+// hexagonal lattice of ~160k discs of 140 um (spacing 146 um, rho2 ~ 0.83) filling the top 53 mm, so
+// that the air gap sits below, the column falling at 1 cm/s (the early Rayleigh-Taylor state: the
+// -P div u source at the interface is active). No packing file is read.
+//
+//   BM_Smooth/<nodes_across>/<workers>               grains -> grid fields
+//   BM_PressureStep/<solver>/<nodes_across>          assembly + solve of one step, h = 1e-5 s, 2 workers
+//                                                    (cg_lagged_N: refresh every N steps)
+//
+// Grids: 160 across (the paper, 160 x 194), 320 (320 x 389) and 640 (640 x 777). Each pressure
+// benchmark reports `ratio_to_cholmod`: its time per step over that of CHOLMOD (simplicial LDL^T,
+// refactorised every step) on the same grid, measured in the same process; `iterations` = solver
+// iterations per step.
+#include <benchmark/benchmark.h>
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <random>
+#include <vector>
+
+#include "engine/gas/gas_phase.hpp"
+
+namespace {
+
+using gg::CellBox;
+using gg::GasPhase;
+using gg::GasSettings;
+using gg::Grains;
+using gg::PressureSolverKind;
+
+const CellBox kPaperCell{0.056, 0.068};
+constexpr double kH = 1e-5;  // time step (s)
+
+const Grains &paperGrains() {
+  static const Grains g = [] {
+    Grains out;
+    out.density = 1050;
+    const double r = 70e-6, s = 146e-6, dy = s * std::sqrt(3.0) / 2;
+    const double y0 = kPaperCell.height - 0.053 + r, y1 = kPaperCell.height - r;
+    std::mt19937_64 rng(42);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int row = 0;
+    for (double y = y0; y <= y1; y += dy, ++row)
+      for (double x = r + (row % 2) * s / 2; x <= kPaperCell.width - r; x += s)
+        out.add({x + 2e-6 * u(rng), std::min(y1, y + 2e-6 * u(rng))}, r, {1e-3 * u(rng), -0.01 + 1e-3 * u(rng)});
+    return out;
+  }();
+  return g;
+}
+
+GasSettings settings(int nodes_across, PressureSolverKind solver, bool supernodal = false, int lag = 10) {
+  GasSettings s;
+  s.enabled = true;
+  s.nodes_across = nodes_across;
+  s.solver = solver;
+  s.supernodal = supernodal;
+  s.lag = lag;
+  return s;
+}
+
+void BM_Smooth(benchmark::State &state) {
+  const int nx = static_cast<int>(state.range(0));
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(state.range(1)));
+  const Grains &g = paperGrains();
+  GasPhase gas(settings(nx, PressureSolverKind::Cg), kPaperCell, g);
+  for (auto _ : state) {
+    gas.smooth(g);
+    benchmark::DoNotOptimize(gas.rho2().data());
+  }
+  state.counters["grains"] = static_cast<double>(g.size());
+  state.counters["ny"] = gas.grid().ny;
+}
+BENCHMARK(BM_Smooth)->ArgsProduct({{160, 320, 640}, {1, 2}})->ArgNames({"nx", "workers"})
+    ->Unit(benchmark::kMillisecond);
+
+// Time per step (s) of `steps` pressure steps after `warm` warm-up steps: the median.
+double medianStep(GasPhase &gas, int warm, int steps) {
+  for (int k = 0; k < warm; ++k) gas.solvePressure(kH);
+  std::vector<double> t;
+  for (int k = 0; k < steps; ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
+    gas.solvePressure(kH);
+    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+// CHOLMOD refactor-every-step cost per grid, measured once per process (the reference of the ratios).
+double cholmodReference(int nx) {
+  static std::map<int, double> ref;
+  auto it = ref.find(nx);
+  if (it != ref.end()) return it->second;
+  const Grains &g = paperGrains();
+  GasPhase gas(settings(nx, PressureSolverKind::Cholmod), kPaperCell, g);
+  gas.smooth(g);
+  const double t = medianStep(gas, 2, nx >= 640 ? 3 : 7);
+  ref[nx] = t;
+  return t;
+}
+
+void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supernodal, int lag) {
+  const int nx = static_cast<int>(state.range(0));
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
+  const double ref = cholmodReference(nx);
+  const Grains &g = paperGrains();
+  GasPhase gas(settings(nx, kind, supernodal, lag), kPaperCell, g);
+  gas.smooth(g);
+  // Past the first steps' transient; any window of `lag` consecutive solves holds one refresh.
+  for (int k = 0; k < 10; ++k) gas.solvePressure(kH);
+  // cg-lagged: one benchmark iteration = one full refresh cycle of `lag` steps, so that the refresh
+  // is amortised exactly; the others: one step. ms_per_step is the figure to compare.
+  const int per_iter = kind == PressureSolverKind::CgLagged ? lag : 1;
+  double total = 0, iters = 0;
+  long n = 0;
+  bool ok = true;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < per_iter; ++k) {
+      const gg::PressureSolveStatus st = gas.solvePressure(kH);
+      iters += st.iterations;
+      ok = ok && st.ok;
+      ++n;
+    }
+    total += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  if (!ok) state.SkipWithError(gas.lastSolveStatus().message.c_str());
+  state.counters["steps_per_iter"] = per_iter;
+  state.counters["ms_per_step"] = 1e3 * total / static_cast<double>(n);
+  state.counters["iterations"] = iters / static_cast<double>(n);
+  state.counters["cholmod_ms"] = 1e3 * ref;
+  state.counters["ratio_to_cholmod"] = (total / static_cast<double>(n)) / ref;
+  state.counters["unknowns"] = static_cast<double>(gas.grid().nx) * gas.grid().ny;
+}
+
+// cg-lagged: lag 10 is the scene default; 25 and 50 show the refresh cadence as a cost knob.
+#define GAS_PRESSURE_BENCH(name, kind, supernodal, lag)                                               \
+  BENCHMARK_CAPTURE(BM_PressureStep, name, kind, supernodal, lag)->Arg(160)->Arg(320)->Arg(640)->ArgName("nx") \
+      ->Unit(benchmark::kMillisecond)
+
+GAS_PRESSURE_BENCH(cholmod, PressureSolverKind::Cholmod, false, 10);
+GAS_PRESSURE_BENCH(cholmod_supernodal, PressureSolverKind::Cholmod, true, 10);
+GAS_PRESSURE_BENCH(umfpack, PressureSolverKind::Umfpack, false, 10);
+GAS_PRESSURE_BENCH(cg, PressureSolverKind::Cg, false, 10);
+GAS_PRESSURE_BENCH(cg_lagged, PressureSolverKind::CgLagged, false, 10);
+GAS_PRESSURE_BENCH(cg_lagged_25, PressureSolverKind::CgLagged, false, 25);
+GAS_PRESSURE_BENCH(cg_lagged_50, PressureSolverKind::CgLagged, false, 50);
+
+}  // namespace
