@@ -73,8 +73,11 @@ double medianSpacing(const std::vector<double> &t) {
   return d[d.size() / 2];
 }
 
-// Index of the snapshot nearest to `want`, or -1 when none lies within `tol`.
-int nearestSnapshot(const std::vector<double> &t, double want, double tol) {
+// Index of the snapshot nearest to `want`, or -1 when none lies within the tolerance: half the median
+// snapshot spacing `half_spacing`, but never more than max(25 % of `want`, 0.5 ms), so that a sparse
+// run does not stand in a t = 0.05 s snapshot for a requested 0.02 s.
+int nearestSnapshot(const std::vector<double> &t, double want, double half_spacing) {
+  const double tol = std::min(half_spacing, std::max(0.25 * std::abs(want), 0.5e-3));
   int best = -1;
   double best_d = std::numeric_limits<double>::infinity();
   for (std::size_t s = 0; s < t.size(); ++s) {
@@ -94,15 +97,21 @@ struct Pick {
   int index = -1;
 };
 
-void addPicks(std::vector<Pick> &picks, const std::string &set, const std::vector<double> &want,
-              const std::vector<double> &t, double tol) {
+// Adds the snapshots nearest to the wanted times; returns the wanted times that have none close enough.
+std::vector<double> addPicks(std::vector<Pick> &picks, const std::string &set, const std::vector<double> &want,
+                             const std::vector<double> &t, double tol) {
+  std::vector<double> missed;
   for (double w : want) {
     const int s = nearestSnapshot(t, w, tol);
-    if (s < 0) continue;
+    if (s < 0) {
+      missed.push_back(w);
+      continue;
+    }
     const bool dup = std::any_of(picks.begin(), picks.end(),
                                  [&](const Pick &p) { return p.set == set && p.index == s; });
     if (!dup) picks.push_back({set, w, s});
   }
+  return missed;
 }
 
 std::vector<double> evenlySpaced(double a, double b, int n) {
@@ -233,7 +242,8 @@ AnalyzeResult analyzeRun(const AnalyzeOptions &opt) {
   // ---- Which snapshots give profiles and pictures.
   std::vector<Pick> profile_picks, strip_picks;
   if (!opt.profile_times.empty()) {
-    addPicks(profile_picks, "user", opt.profile_times, times, tol);
+    for (double w : addPicks(profile_picks, "user", opt.profile_times, times, tol))
+      log(fmt::format("warning: no snapshot near profile time {} s", w));
   } else {
     addPicks(profile_picks, "initial", {0.0, 0.8e-3, 1.6e-3, 2.4e-3}, times, tol);  // Fig. 8a
     addPicks(profile_picks, "evolved", {0.0, 0.06, 0.12, 0.18, 0.24, 0.30}, times, tol);  // Figs. 8b, 9
@@ -243,7 +253,8 @@ AnalyzeResult analyzeRun(const AnalyzeOptions &opt) {
     }
   }
   if (!opt.strip_times.empty()) {
-    addPicks(strip_picks, "strip", opt.strip_times, times, tol);
+    for (double w : addPicks(strip_picks, "strip", opt.strip_times, times, tol))
+      log(fmt::format("warning: no snapshot near strip time {} s", w));
   } else {
     addPicks(strip_picks, "strip", {0.0, 0.09, 0.19, 0.28, 0.38, 0.47, 0.56, 0.66}, times, tol);  // Fig. 5
     if (countSet(strip_picks, "strip") < 4) {
@@ -316,7 +327,14 @@ AnalyzeResult analyzeRun(const AnalyzeOptions &opt) {
   for (const auto &r : red) min_cap.push_back(r.cap.min_cap);
   const double depth = opt.breakthrough_depth * grid.l;
   int bt_index = -1;
-  const double t_break = breakthroughTime(times, min_cap, depth, &bt_index);
+  double t_break = breakthroughTime(times, min_cap, depth, &bt_index);
+  // Defined only for a run that starts with dense material above a dilute region in every column.
+  const bool bt_defined = !min_cap.empty() && min_cap.front() > depth;
+  if (!bt_defined) {
+    t_break = kNaN;
+    bt_index = -1;
+    log("breakthrough undefined: the first snapshot has no dense cap above a dilute region in some column");
+  }
   res.breakthrough_t = t_break;
   double pl0, pl1;
   std::string plateau_how;
@@ -556,10 +574,13 @@ AnalyzeResult analyzeRun(const AnalyzeOptions &opt) {
         "  \"breakthrough\": {{\"t_s\": {}, \"column_x_mm\": {}, \"depth_mm\": {}, \"definition\": {}}},\n",
         jnum(t_break), bt_col.column >= 0 ? jnum(grid.x[std::size_t(bt_col.column)] * kMm) : "null",
         jnum(depth * kMm),
-        jstr(fmt::format("first snapshot where the thinnest dense cap above the dilute region, min over grid "
-                         "columns of (y_enter - h), is <= {} lattice constants (time resolution = snapshot "
-                         "interval)",
-                         opt.breakthrough_depth)));
+        jstr(bt_defined
+                 ? fmt::format("first snapshot where the thinnest dense cap above the dilute region, min over "
+                               "grid columns of (y_enter - h), is <= {} lattice constants (time resolution = "
+                               "snapshot interval){}",
+                               opt.breakthrough_depth, std::isfinite(t_break) ? "" : "; not reached in this run")
+                 : std::string("undefined: already at the first snapshot some column has no dense cap thicker "
+                               "than the depth above a dilute region (not a flipped column)")));
     j += fmt::format(
         "  \"growth\": {{\"window_s\": [{}, {}], \"snapshots_in_window\": {}, \"box\": {},\n"
         "    \"bulk\": {{\"max_rate_per_s\": {}, \"std_per_s\": {}, \"k_cm\": {}}},\n"
