@@ -98,7 +98,6 @@ void validateGrainSettings(const Scene &s) {
     case GrainSource::Lattice:
     case GrainSource::Rain:
     case GrainSource::Deposit: break;
-    default: refuse("grains.source", std::to_string(static_cast<int>(g.source)), "unknown grain source");
   }
   for (std::size_t k = 0; k < g.list.size(); ++k) {
     const GrainInit &e = g.list[k];
@@ -137,8 +136,6 @@ void validateContacts(const ContactSettings &c) {
   inRange("contacts.overlap_correction", c.overlap_correction, 0, 1, false, false, "-; 0 = pure Moreau-Jean");
   intAtLeast("contacts.reorder_interval", c.reorder_interval, 0, "; 0 = never");
   intInRange("contacts.max_colours", c.max_colours, 1, 64);
-  if (c.solver != ContactSolverKind::Sequential && c.solver != ContactSolverKind::Coloured)
-    refuse("contacts.solver", std::to_string(static_cast<int>(c.solver)), "unknown contact solver");
 }
 
 void validateGas(const Scene &s) {

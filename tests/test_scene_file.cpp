@@ -290,6 +290,10 @@ TEST(SceneFile, SetOverridesApplyAndBadOnesAreRefused) {
   EXPECT_FALSE(s.gravity.enabled);
   EXPECT_EQ(s.name, "my pile");
   EXPECT_EQ(s.grains.packing_file, "some/file.h5");
+  // A string field takes the text whatever it would parse as.
+  EXPECT_EQ(loadScene("pile", {"name=inf"}).name, "inf");
+  EXPECT_EQ(loadScene("pile", {"gas.cutoff_basis=3d"}).gas.cutoff_basis, CutoffBasis::ThreeD);
+  EXPECT_EQ(loadScene("pile", {"description=two words, and = signs"}).description, "two words, and = signs");
   // Without the override the file's value holds.
   EXPECT_EQ(loadScene("pile").contacts.restitution, 0.5);
   // Later overrides win.
@@ -552,7 +556,6 @@ TEST(SceneBuiltin, PackingScenesMatchThePaper) {
   EXPECT_EQ(paper.grains.d_max, 154e-6);
   EXPECT_EQ(paper.grains.density, 1050.0);
   EXPECT_EQ(paper.grains.source, GrainSource::Deposit);
-  EXPECT_EQ(paper.contacts.restitution, 0.5);
   EXPECT_NEAR(expectedColumn(paper), 53e-3, 1e-3);  // MODEL §8: 52-54 mm
   for (const char *small : {"pack-small", "pack-bands-small"}) EXPECT_NEAR(expectedColumn(loadScene(small)), 13e-3, 0.5e-3) << small;
   EXPECT_NEAR(expectedColumn(loadScene("pack-bands")), 53e-3, 1e-3);

@@ -314,6 +314,7 @@ struct Field {
   std::string unit;
   std::function<void(Scene &, const toml::node &, const std::string &, const Ctx &)> read;
   std::function<std::string(const Scene &)> write;
+  bool wants_string = false;  // string or enum: a --set value is taken as text whatever it parses as
   std::string path() const { return section.empty() ? key : section + "." + key; }
 };
 
@@ -324,6 +325,7 @@ Field field(std::string section, std::string key, Sec Scene::*sec, T Sec::*mem, 
     readValue(s.*sec.*mem, n, path, c, unit);
   };
   f.write = [sec, mem](const Scene &s) { return toText(s.*sec.*mem); };
+  f.wants_string = std::is_same_v<T, std::string> || std::is_enum_v<T>;
   return f;
 }
 
@@ -332,6 +334,7 @@ Field topField(std::string key, T Scene::*mem) {
   Field f{"", std::move(key), "-", {}, {}};
   f.read = [mem](Scene &s, const toml::node &n, const std::string &path, const Ctx &c) { readValue(s.*mem, n, path, c, "-"); };
   f.write = [mem](const Scene &s) { return toText(s.*mem); };
+  f.wants_string = std::is_same_v<T, std::string>;
   return f;
 }
 
@@ -507,22 +510,23 @@ void applyOverride(Scene &s, const std::string &text, std::map<std::string, Loc>
   const std::size_t dot = path.find('.');
   const std::string section = dot == std::string::npos ? "" : path.substr(0, dot);
   const std::string key = dot == std::string::npos ? path : path.substr(dot + 1);
-  toml::table doc;
-  try {
-    doc = toml::parse("v = " + value);
-    if (doc.size() != 1 || !doc.contains("v")) doc = toml::table{{"v", value}};
-  } catch (const toml::parse_error &) {
-    doc = toml::table{{"v", value}};
-  }
-  const toml::node &n = *doc.get("v");
-  const Ctx c{origin, false, &where};
   const Field *f = findField(section, key);
   if (!f) {
     if (section.empty() && isSection(key))
       throw SceneError(path, value, fmt::format("[{}] is a section; set one of its keys: --set {}.KEY=value", key, key), origin);
     throw SceneError(path, value, unknownKeyAdvice(section, key), origin);
   }
-  readField(s, *f, n, c);
+  toml::table doc;
+  try {
+    doc = toml::parse("v = " + value);
+    // Not one plain value ("1\nw = 2"), or a string field given something else (name=2d, name=inf):
+    // the text itself.
+    if (doc.size() != 1 || !doc.contains("v") || (f->wants_string && !doc.get("v")->is_string()))
+      doc = toml::table{{"v", value}};
+  } catch (const toml::parse_error &) {
+    doc = toml::table{{"v", value}};
+  }
+  readField(s, *f, *doc.get("v"), Ctx{origin, false, &where});
 }
 
 // Runs validateScene and points its error at the line (or --set) that gave the field its value.
