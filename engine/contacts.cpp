@@ -124,7 +124,7 @@ constexpr int kRowsPerStrip = 2;
 }  // namespace
 
 void detectContacts(const Grains &g, const CellList &c, const DetectParams &prm, const WarmStart &warm,
-                    std::vector<ContactRow> &rows) {
+                    std::vector<ContactRow> &rows, std::vector<uint32_t> *strip_begin) {
   const RowMaker make{g, prm, warm, 1.0 / prm.h};
   const int n_strips = (c.ny + kRowsPerStrip - 1) / kRowsPerStrip;
   std::vector<std::vector<ContactRow>> strip_rows(n_strips);
@@ -158,6 +158,25 @@ void detectContacts(const Grains &g, const CellList &c, const DetectParams &prm,
   tbb::parallel_for(0, n_strips, [&](int s) {
     std::copy(strip_rows[s].begin(), strip_rows[s].end(), rows.begin() + offset[s]);
   });
+  if (strip_begin) strip_begin->assign(offset.begin(), offset.end());
+}
+
+void partitionBands(std::span<const uint32_t> strip_begin, int bands, Colouring &col) {
+  const std::size_t n_strips = strip_begin.size() - 1;
+  const uint32_t total = strip_begin.back();
+  bands = std::max(1, std::min<int>(bands, static_cast<int>(n_strips)));
+  col.begin.assign(1, 0);
+  std::size_t s = 0;
+  for (int b = 1; b < bands; ++b) {
+    // Cut at the first strip boundary past b/bands of the rows, leaving a strip for each later band.
+    const uint64_t target = uint64_t(total) * b / bands;
+    std::size_t cut = s + 1;
+    while (cut < n_strips - (bands - b) && strip_begin[cut] < target) ++cut;
+    col.begin.push_back(strip_begin[cut]);
+    s = cut;
+  }
+  col.begin.push_back(total);
+  col.begin.push_back(total);  // the (empty) overflow range keeps Colouring's layout
 }
 
 void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max_colours, Colouring &col,

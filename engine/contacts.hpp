@@ -72,8 +72,14 @@ struct DetectParams {
 void binGrains(const Grains &g, const CellBox &box, double side_min, CellList &cells);
 // Finds candidate pairs with gap < margin, activates them and writes rows with warm-started
 // impulses. Parallel over strips of cells; strips are concatenated in order (deterministic).
+// `strip_begin` receives the first row of each strip (+ the end): rows of strip s touch only grains
+// binned in cell rows [2s, 2s + 2], which the strip solver uses to run separated strips in parallel.
 void detectContacts(const Grains &g, const CellList &cells, const DetectParams &prm,
-                    const WarmStart &warm, std::vector<ContactRow> &rows);
+                    const WarmStart &warm, std::vector<ContactRow> &rows,
+                    std::vector<uint32_t> *strip_begin = nullptr);
+// Groups detection strips into `bands` bands of about equal row counts (each >= 1 strip), as
+// ranges in `colouring.begin` (no overflow range): bands b and b + 2 never share a grain.
+void partitionBands(std::span<const uint32_t> strip_begin, int bands, Colouring &colouring);
 // Greedy colouring in row order with a per-grain bit mask; rows are permuted into colour order.
 void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max_colours,
                     Colouring &colouring, std::vector<ContactRow> &scratch);

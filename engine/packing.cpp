@@ -32,12 +32,14 @@ PackingReport settlePacking(World &w, const std::function<void(const World &)> &
   for (;;) {
     step(w);
     if (w.step % every != 0) continue;
-    double vmax2 = 0;
-    for (const Vec2 &v : w.grains.v) vmax2 = std::max(vmax2, dot(v, v));
+    double vmax2 = 0, v2sum = 0;
+    for (const Vec2 &v : w.grains.v) { vmax2 = std::max(vmax2, dot(v, v)); v2sum += dot(v, v); }
     rep.max_speed = std::sqrt(vmax2);
+    rep.rms_speed = w.grains.size() ? std::sqrt(v2sum / static_cast<double>(w.grains.size())) : 0.0;
     if (progress) progress(w);
     const bool released = !raining || w.rained >= s.grains.count;
-    if (released && rep.max_speed < s.rain.rest_speed) { rep.at_rest = true; break; }
+    // The rms speed: a few rattlers in cages must not hold up a packing that is otherwise at rest.
+    if (released && rep.rms_speed < s.rain.rest_speed) { rep.at_rest = true; break; }
     if (w.t >= s.rain.max_time) break;
   }
   rep.t = w.t;

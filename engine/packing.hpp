@@ -12,6 +12,7 @@ struct PackingReport {
   double t = 0;                // simulated settling time (s)
   int64_t steps = 0;
   double max_speed = 0;        // at the end (m/s)
+  double rms_speed = 0;        // at the end; the rest criterion compares it with rain.rest_speed (m/s)
   double packing_fraction = 0; // 2-D disc area / (width x column height) (-)
   double column_height = 0;    // mean height of the top layer (m)
 };

@@ -60,7 +60,7 @@ struct RainSettings {
   double interval = 0.01;         // simulated time between batches (s)
   double release_band = 2e-3;     // thickness of the band at the top where a batch appears (m)
   double speed = 0.0;             // initial downward speed of released grains (m/s)
-  double rest_speed = 1e-4;       // rest criterion: max grain speed below this (m/s)
+  double rest_speed = 1e-4;       // rest criterion: rms grain speed below this (m/s)
   double max_time = 20.0;         // give up settling after this much simulated time (s)
 };
 
@@ -73,7 +73,7 @@ struct WallSettings {
   bool enabled = true;            // the four walls of the closed cell
 };
 
-enum class ContactSolverKind { Sequential, Coloured };
+enum class ContactSolverKind { Sequential, Coloured, Strip };
 
 struct ContactSettings {
   bool enabled = true;
@@ -91,6 +91,7 @@ struct ContactSettings {
   double overlap_correction = 0.2;  // beta: an overlap g < 0 separates at >= beta |g| / h (-); 0 = pure Moreau-Jean
   int reorder_interval = 50;      // spatially reorder grains every this many steps (-); 0 = never
   int max_colours = 32;           // parallel colour budget before the serial overflow colour (-), <= 64
+  int bands = 16;                 // strip solver: horizontal bands, half of them run at once (-), >= 1
   bool stop_on_cap = false;       // true: a solve that hits the sweep cap stops the run cleanly
 };
 

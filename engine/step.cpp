@@ -50,7 +50,7 @@ void pressureStage(World &w, const StepContext &ctx, StepProfile &prof) {
 void detectStage(World &w, const StepContext &ctx, StepProfile &) {
   ContactState &c = w.contacts;
   binGrains(w.grains, w.scene.cell, cellSide(w, ctx), c.cells);
-  detectContacts(w.grains, c.cells, ctx.detect, c.warm, c.rows);
+  detectContacts(w.grains, c.cells, ctx.detect, c.warm, c.rows, &c.strip_begin);
   // Without a colour stage the rows form one serial range.
   c.colouring.begin = {0, 0, static_cast<uint32_t>(c.rows.size())};
 }
@@ -58,6 +58,10 @@ void detectStage(World &w, const StepContext &ctx, StepProfile &) {
 void colourStage(World &w, const StepContext &, StepProfile &) {
   ContactState &c = w.contacts;
   colourContacts(c.rows, w.grains.size(), w.scene.contacts.max_colours, c.colouring, c.scratch);
+}
+
+void bandStage(World &w, const StepContext &, StepProfile &) {
+  partitionBands(w.contacts.strip_begin, w.scene.contacts.bands, w.contacts.colouring);
 }
 
 void pressureForceStage(World &w, const StepContext &ctx, StepProfile &) {
@@ -116,6 +120,7 @@ std::vector<StageEntry> composeStep(const Scene &s) {
   if (contacts) {
     p.push_back({Stage::Detect, detectStage});
     if (s.contacts.solver == ContactSolverKind::Coloured) p.push_back({Stage::Colour, colourStage});
+    if (s.contacts.solver == ContactSolverKind::Strip) p.push_back({Stage::Colour, bandStage});
   }
   if (s.gas.enabled) p.push_back({Stage::PressureForce, pressureForceStage});
   if (s.gravity.enabled) p.push_back({Stage::Gravity, gravityStage});

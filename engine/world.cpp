@@ -20,10 +20,11 @@ World makeWorld(const Scene &scene, Grains grains) {
   validateGrains(grains, scene, scene.grains.source == GrainSource::List ? "grains.list" : "grain");
   w.grains = std::move(grains);
   diameterStats(w.grains, scene, w.d_max, w.d_mean);
-  if (scene.contacts.solver == ContactSolverKind::Sequential)
-    w.contacts.solver = SequentialGS{};
-  else
-    w.contacts.solver = ColouredGS{};
+  switch (scene.contacts.solver) {
+    case ContactSolverKind::Sequential: w.contacts.solver = SequentialGS{}; break;
+    case ContactSolverKind::Coloured: w.contacts.solver = ColouredGS{}; break;
+    case ContactSolverKind::Strip: w.contacts.solver = StripGS{}; break;
+  }
   if (scene.gas.enabled) w.gas = std::make_unique<GasPhase>(scene.gas, scene.cell, w.grains);
   w.pipeline = composeStep(scene);
   return w;

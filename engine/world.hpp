@@ -43,7 +43,7 @@ enum class Stage : int {
   Smooth,         // grains -> grid fields                       (gas)
   Pressure,       // implicit pressure solve p^n -> p^{n+1}       (gas)
   Detect,         // cell list, candidates, activation at x^n, v^n; warm start
-  Colour,         // greedy colouring into contiguous ranges     (coloured solver)
+  Colour,         // colouring into contiguous ranges (coloured solver) or bands (strip solver)
   PressureForce,  // v += h F_P / m                               (gas)
   Gravity,        // v += h g
   SolveContacts,  // projected Gauss-Seidel to tolerance -> v^{n+1}, impulses
@@ -81,7 +81,8 @@ struct StageEntry {
 struct ContactState {
   CellList cells;
   std::vector<ContactRow> rows, scratch;
-  Colouring colouring;
+  Colouring colouring;              // colours, or bands for the strip solver
+  std::vector<uint32_t> strip_begin; // first row of each detection strip
   WarmStart warm;
   ContactSolver solver;
 };

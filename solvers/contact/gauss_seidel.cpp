@@ -95,4 +95,60 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring 
   return st;
 }
 
+namespace {
+// Runs body(band) for the even bands in parallel, then for the odd ones.
+template <class Body>
+void forEachBandPhase(const Colouring &bands, Body &&body) {
+  const int n = static_cast<int>(bands.begin.size()) - 2;
+  for (int phase = 0; phase < 2; ++phase) {
+    const int count = (n - phase + 1) / 2;
+    tbb::parallel_for(tbb::blocked_range<int>(0, count, 1),
+                      [&](const tbb::blocked_range<int> &r) {
+                        for (int k = r.begin(); k < r.end(); ++k) body(2 * k + phase);
+                      },
+                      tbb::static_partitioner{});
+  }
+}
+}  // namespace
+
+std::pair<double, double> StripGS::sweep(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+                                         std::span<const double> inv_mass, double omega) {
+  Vec2 *vp = v.data();
+  const double *im = inv_mass.data();
+  ContactRow *rp = rows.data();
+  const int n = static_cast<int>(bands.begin.size()) - 2;
+  partial_.assign(std::size_t(std::max(n, 0)) * 2, 0.0);
+  forEachBandPhase(bands, [&](int b) {
+    double dsum = 0, psum = 0;
+    for (uint32_t k = bands.begin[b + 1]; k-- > bands.begin[b];) {  // top down: rows are bottom-up
+      dsum += solveRow(rp[k], vp, im, omega);
+      psum += rp[k].p;
+    }
+    partial_[2 * b] = dsum;
+    partial_[2 * b + 1] = psum;
+  });
+  double dsum = 0, psum = 0;
+  for (std::size_t k = 0; k < partial_.size(); k += 2) { dsum += partial_[k]; psum += partial_[k + 1]; }
+  return {dsum, psum};
+}
+
+ContactSolveStats StripGS::solve(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+                                 std::span<const double> inv_mass, const ContactSolveParams &prm) {
+  ContactSolveStats st;
+  Vec2 *vp = v.data();
+  const double *im = inv_mass.data();
+  ContactRow *rp = rows.data();
+  forEachBandPhase(bands, [&](int b) {
+    for (uint32_t k = bands.begin[b]; k < bands.begin[b + 1]; ++k) applyImpulse(rp[k], vp, im);
+  });
+  st.converged = rows.empty();
+  while (!rows.empty() && st.sweeps < prm.max_sweeps) {
+    auto [dsum, psum] = sweep(rows, bands, v, inv_mass, prm.relaxation);
+    ++st.sweeps;
+    st.residual = relativeChange(dsum, psum);
+    if (st.residual < prm.tolerance) { st.converged = true; break; }
+  }
+  return st;
+}
+
 }  // namespace gg

@@ -83,6 +83,23 @@ class ColouredGS {
   std::vector<double> partial_;  // per-chunk partial sums (scratch kept across sweeps)
 };
 
-using ContactSolver = std::variant<SequentialGS, ColouredGS>;
+// Strip-decomposed Gauss-Seidel: the rows come in horizontal bands (partitionBands) and bands
+// b, b + 2, ... share no grain. A sweep runs the even bands in parallel, then the odd ones; each
+// band is swept sequentially from the top down, along the load path of a pile under gravity, so
+// a weight propagates through a whole band in one sweep (a colour-ordered sweep moves it by about
+// one contact per colour). Bands are fixed by the rows, not by the worker count: deterministic.
+class StripGS {
+ public:
+  ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+                          std::span<const double> inv_mass, const ContactSolveParams &prm);
+  std::pair<double, double> sweep(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+                                  std::span<const double> inv_mass, double omega);
+  static constexpr bool kNeedsColouring = false;
+
+ private:
+  std::vector<double> partial_;
+};
+
+using ContactSolver = std::variant<SequentialGS, ColouredGS, StripGS>;
 
 }  // namespace gg
