@@ -136,6 +136,7 @@ void validateContacts(const ContactSettings &c) {
   inRange("contacts.overlap_correction", c.overlap_correction, 0, 1, false, false, "-; 0 = pure Moreau-Jean");
   intAtLeast("contacts.reorder_interval", c.reorder_interval, 0, "; 0 = never");
   intInRange("contacts.max_colours", c.max_colours, 1, 64);
+  intInRange("contacts.bands", c.bands, 1, 4096);
 }
 
 void validateGas(const Scene &s) {

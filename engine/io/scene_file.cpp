@@ -126,7 +126,8 @@ constexpr EnumName<PackingTransform> kTransformNames[] = {{PackingTransform::Non
                                                          {PackingTransform::Translate, "translate"},
                                                          {PackingTransform::FlipTrim, "flip-trim"}};
 constexpr EnumName<ContactSolverKind> kContactSolverNames[] = {{ContactSolverKind::Sequential, "sequential"},
-                                                              {ContactSolverKind::Coloured, "coloured"}};
+                                                              {ContactSolverKind::Coloured, "coloured"},
+                                                              {ContactSolverKind::Strip, "strip"}};
 constexpr EnumName<PressureSolverKind> kPressureSolverNames[] = {{PressureSolverKind::Cholmod, "cholmod"},
                                                                 {PressureSolverKind::Umfpack, "umfpack"},
                                                                 {PressureSolverKind::Cg, "cg"},
@@ -381,6 +382,7 @@ const std::vector<Field> &fields() {
       field("contacts", "overlap_correction", &S::contacts, &ContactSettings::overlap_correction),
       field("contacts", "reorder_interval", &S::contacts, &ContactSettings::reorder_interval),
       field("contacts", "max_colours", &S::contacts, &ContactSettings::max_colours),
+      field("contacts", "bands", &S::contacts, &ContactSettings::bands),
       field("contacts", "stop_on_cap", &S::contacts, &ContactSettings::stop_on_cap),
       field("gas", "enabled", &S::gas, &GasSettings::enabled),
       field("gas", "nodes_across", &S::gas, &GasSettings::nodes_across),
