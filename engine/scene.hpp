@@ -81,7 +81,9 @@ struct ContactSettings {
   double tolerance = 1e-4;        // relative impulse change sum|dP| / sum|P| to stop (-)
   int max_sweeps = 2000;          // sweep cap; reaching it is reported, never silent (-)
   ContactSolverKind solver = ContactSolverKind::Coloured;
-  double relaxation = 1.0;        // over-relaxation factor of the projected GS update (-), 0 < w < 2
+  // Over-relaxation factor of the projected GS update (-), 0 < w < 2. 1.8: on flip-small 1.8 took
+  // half the wall time of 1.0 (200 steps, same tolerance); the fixed point does not depend on it.
+  double relaxation = 1.8;
   double margin = 0.05;           // candidate gap margin delta, as a fraction of d_max (-)
   // Activation [MODEL §6]: with `predictive` every candidate pair within the margin is a row (open
   // ones as u+ >= -g/h), so no contact that closes within the step is missed, even one closed by

@@ -23,7 +23,7 @@ namespace gg::cli {
 namespace {
 
 // The scene `gasgrain run` runs when no SCENE is given. The one place that names it.
-constexpr const char *kDefaultRunScene = "dry-small";
+constexpr const char *kDefaultRunScene = "flip-small";
 
 struct RunArgs {
   std::string scene = kDefaultRunScene;
