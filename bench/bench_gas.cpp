@@ -109,8 +109,10 @@ void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supe
   const Grains &g = paperGrains();
   GasPhase gas(settings(nx, kind, supernodal, lag), kPaperCell, g);
   gas.smooth(g);
-  // Past the first steps' transient; any window of `lag` consecutive solves holds one refresh.
-  for (int k = 0; k < 10; ++k) gas.solvePressure(kH);
+  // Past the first steps' transient (fewer on the big grids, where a CG step takes seconds); any
+  // window of `lag` consecutive solves holds exactly one refresh.
+  const int warm = nx <= 160 ? 10 : nx <= 320 ? 5 : 2;
+  for (int k = 0; k < warm; ++k) gas.solvePressure(kH);
   // cg-lagged: one benchmark iteration = one full refresh cycle of `lag` steps, so that the refresh
   // is amortised exactly; the others: one step. ms_per_step is the figure to compare.
   const int per_iter = kind == PressureSolverKind::CgLagged ? lag : 1;

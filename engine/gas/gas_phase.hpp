@@ -2,6 +2,7 @@
 // The gas phase [MODEL §2-§5]: grid, smoothing of grains onto it, the implicit pressure step and the
 // pressure force back on the grains. Exists only when the scene enables gas: a dry World holds no
 // GasPhase, so no grid is allocated and no pressure code runs. Eigen/SuiteSparse stay behind the pimpl.
+#include <cstdint>
 #include <memory>
 #include <span>
 #include <string>
@@ -13,10 +14,23 @@
 namespace gg {
 
 // Cell-centred grid: node (i, j) at ((i + 1/2) l, (j + 1/2) l); fields row-major, index j * nx + i.
+// l = width / nx exactly; ny = round(height / l), so the grid covers ny l, which differs from the cell
+// height by less than l / 2 when height / l is not an integer (its top face is then the top wall).
 struct GasGrid {
   int nx = 0, ny = 0;
   double l = 0;      // lattice constant (m)
   double width = 0, height = 0;  // cell (m); ny = round(height / l), walls on cell faces
+};
+
+// What the gas phase carries from one step to the next besides p^n (pressure()/pressureMutable()):
+// a checkpoint saves it and a resumed run restores it, so that the resumed run continues
+// bit-identically. Node fields are not in it: smooth() recomputes them at the start of every step.
+struct GasRestartState {
+  double diameter = 0;                   // d in kappa (m), as computed for diameter_count grains
+  uint64_t diameter_count = 0;           // grain count d was computed for (recomputed when it changes)
+  std::vector<double> analysis_values;   // matrix values the symbolic analysis saw (UMFPACK reads them)
+  int64_t solver_solves = 0;             // cg-lagged: solves so far (refresh every gas.lag)
+  std::vector<double> factor_values;     // cg-lagged: matrix values of the preconditioner in use
 };
 
 struct PressureSolveStatus {
@@ -56,6 +70,13 @@ class GasPhase {
   std::span<const double> kappa() const;   // Carman-Kozeny permeability (m^2)
   double diameter() const;                 // d used in kappa: mean or <d^3>/<d^2> (m)
   const PressureSolveStatus &lastSolveStatus() const;
+
+  // Checkpoint support. restore() takes a state of restartState() from a GasPhase of the same
+  // settings and grid (p is restored separately through pressureMutable()): it redoes the symbolic
+  // analysis on the saved values, rebuilds the lagged preconditioner, then smooths `grains` so that
+  // the node fields match them. Throws std::runtime_error when the state does not fit.
+  GasRestartState restartState() const;
+  void restore(const GasRestartState &state, const Grains &grains);
 
  private:
   struct Impl;
