@@ -1,0 +1,83 @@
+#pragma once
+// Helpers shared by bench_contacts.cpp and bench_step.cpp: the stored packings (read from the packing
+// cache, never made here), the built-in scene each one feeds, the TBB worker cap and a stopwatch.
+//
+// The benchmarks never generate a packing: making pack-paper takes ~25 min on 2 cores, a side effect a
+// benchmark must not have. A missing packing is an error that names the command that makes it.
+#include <benchmark/benchmark.h>
+#include <fmt/format.h>
+#include <tbb/global_control.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+
+#include "engine/io/atomic_file.hpp"
+#include "engine/io/packing_file.hpp"
+#include "engine/io/scene_file.hpp"
+#include "engine/world.hpp"
+
+namespace gg::bench {
+
+// Environment variable as a string, `fallback` when unset or empty.
+inline std::string envOr(const char *name, const std::string &fallback) {
+  const char *v = std::getenv(name);
+  return v && *v ? std::string(v) : fallback;
+}
+
+// The packing `name` ("pack-paper", "pack-small") as stored in the cache. Loaded once per process.
+// Throws std::runtime_error when the file is missing; warns on stderr when it is stale (made by an
+// older version of the scene text) but uses it: timings do not depend on the last digits of a packing.
+inline const Packing &storedPacking(const std::string &name) {
+  static std::map<std::string, Packing> cache;
+  static std::mutex m;
+  std::lock_guard lock(m);
+  if (auto it = cache.find(name); it != cache.end()) return it->second;
+  const std::filesystem::path file = packingCacheDir() / (name + ".h5");
+  if (!std::filesystem::exists(file))
+    throw std::runtime_error(fmt::format("packing {} is missing: make it once with `gasgrain pack {}` "
+                                         "(pack-paper: ~25 min on 2 cores)",
+                                         file.string(), name));
+  Packing p = loadPacking(file);
+  const std::string_view text = builtinSceneText(name);
+  if (!text.empty() && p.meta.scene_text_hash != fnv1a64(text))
+    std::cerr << fmt::format("gasgrain_bench: note: {} was made from an older text of scene '{}'; using it\n",
+                             file.string(), name);
+  std::cerr << fmt::format("gasgrain_bench: loaded {} ({} grains, {} contacts)\n", file.string(), p.grains.size(),
+                           p.contacts.p.size());
+  return cache.emplace(name, std::move(p)).first->second;
+}
+
+// The flip scene that loads a packing: pack-paper -> flip, pack-small -> flip-small.
+inline std::string flipSceneOf(const std::string &packing) {
+  if (packing == "pack-paper") return "flip";
+  if (packing == "pack-small") return "flip-small";
+  throw std::runtime_error("GASGRAIN_BENCH_PACKING must be pack-paper or pack-small, not '" + packing + "'");
+}
+
+// Caps the TBB workers for the lifetime of the object (the benchmark body): 1 = the calling thread only.
+struct Workers {
+  explicit Workers(int n) : gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(n)) {}
+  tbb::global_control gc;
+};
+
+// Sums the wall time of timed regions; each region is also reported to the benchmark as the
+// iteration's manual time (benchmarks here use UseManualTime, so only these regions count).
+struct Stopwatch {
+  double total = 0;  // (s)
+  template <class F> double time(benchmark::State &state, F &&f) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    state.SetIterationTime(dt);
+    total += dt;
+    return dt;
+  }
+};
+
+}  // namespace gg::bench

@@ -1,0 +1,320 @@
+// Contact benchmarks on the stored 160k packing (pack-paper; GASGRAIN_BENCH_PACKING=pack-small for a
+// quick check on 9800 grains). The state is the settled packing at rest under gravity, with the flip
+// scene's contact settings (e = 0.5, tolerance 1e-4, relaxation 1, predictive rows) and gas off:
+// the packing is loaded once per process into a static fixture, its stored impulses (rescaled from
+// the packing's time step to the scene's) warm-start kSettleSteps ordinary steps, and the rows are
+// then detected once more, warm-started with the impulses of the last of those steps.
+//
+//   BM_Detect/<workers>                  binGrains + detectContacts (cell list, candidates, rows)
+//   BM_ContactSweep/<solver>/<workers>   one Gauss-Seidel sweep over all rows: sequential (1 worker
+//                                        only), coloured, strip; 1 or 2 TBB workers
+//   BM_ContactSolve/<solver>/<cold|warm> the whole solve to tolerance 1e-4 from v^n + h g, impulses
+//                                        zero (cold) or of the previous step (warm); 2 workers
+//   BM_SweepFloor/<workers>              the same solveRow arithmetic on the same rows (detection
+//                                        order), no colours, no barriers: worker k sweeps its
+//                                        contiguous 1/workers of the rows on a private velocity copy
+//
+// The worker count is set inside each benchmark with tbb::global_control, never with ->Threads().
+// All times are manual: only the timed region counts (state copies for the solve are outside it).
+// Counters: ns_per_update = time / row updates (wall), ns_per_update_core = that x workers.
+#include <benchmark/benchmark.h>
+#include <fmt/format.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "bench/bench_common.hpp"
+#include "engine/setup.hpp"
+#include "solvers/contact/gauss_seidel.hpp"
+
+namespace {
+
+using namespace gg;
+using gg::bench::Stopwatch;
+using gg::bench::Workers;
+
+// Ordinary steps from the stored impulses before the rows are taken: the packing was relaxed with
+// e = 0, h = 5e-5 s and tolerance 1e-3; under the flip scene's settings its first ~5 steps are a
+// transient (pack-small: 2000, 1786, 1859, 353, 219 sweeps, then 80-110 per step).
+const int kSettleSteps = std::stoi(gg::bench::envOr("GASGRAIN_BENCH_SETTLE_STEPS", "10"));
+
+// The detection parameters of a step of `w` (what step.cpp's context builds from the scene): the gap
+// margin also covers the fastest approach within a step.
+DetectParams detectParams(const World &w) {
+  const Scene &s = w.scene;
+  double vmax2 = 0;
+  for (const Vec2 &v : w.grains.v) vmax2 = std::max(vmax2, dot(v, v));
+  const double h = s.time.h;
+  return {h, std::max(s.contacts.margin * w.d_max, 2.0 * std::sqrt(vmax2) * h), s.contacts.restitution,
+          s.contacts.predictive, s.contacts.activation_gamma, s.contacts.overlap_correction, s.walls.enabled, s.cell};
+}
+
+struct ContactFixture {
+  std::string packing;                // pack-paper or pack-small
+  World world;                        // the settled packing after kSettleSteps steps
+  DetectParams detect{};
+  double side = 0;                    // cell-list side (m)
+  std::vector<ContactRow> rows;       // detection order, p = previous step's impulses
+  std::vector<uint32_t> strip_begin;  // detection strips
+  Colouring bands;                    // strip solver's bands over `rows`
+  std::vector<ContactRow> coloured;   // the rows in colour order
+  Colouring colouring;
+  std::vector<Vec2> v_free;           // v^n + h g: what the solver starts from
+  ContactSolveParams solve;
+};
+
+std::unique_ptr<ContactFixture> makeFixture() {
+  auto f = std::make_unique<ContactFixture>();
+  f->packing = bench::envOr("GASGRAIN_BENCH_PACKING", "pack-paper");
+  const Packing &pk = bench::storedPacking(f->packing);
+  const Scene scene = loadScene(bench::flipSceneOf(f->packing), {"grains.transform=none", "gas.enabled=false"});
+  Grains g = pk.grains;
+  placePacking(g, scene);  // as stored: velocities zero, ids = file order
+  f->world = makeWorld(scene, std::move(g));
+  World &w = f->world;
+
+  // Warm start of the first step: the packing's impulses, rescaled to this scene's time step
+  // (an impulse at rest is a force times h).
+  const double scale = scene.time.h / loadScene(f->packing).time.h;
+  std::vector<ContactRow> stored(pk.contacts.p.size());
+  for (std::size_t k = 0; k < stored.size(); ++k)
+    stored[k] = {pk.contacts.i[k], pk.contacts.j[k], 0, 0, 0, 0, scale * pk.contacts.p[k]};
+  w.contacts.warm.store(stored, w.grains.size());
+  {
+    Workers workers(2);
+    for (int k = 0; k < kSettleSteps; ++k) {
+      step(w);
+      std::cerr << fmt::format("gasgrain_bench: contact fixture step {}: {} rows, {} sweeps, residual {:.2e}\n",
+                               k + 1, w.contacts.rows.size(), w.profile.sweeps, w.profile.residual);
+    }
+  }
+  f->detect = detectParams(w);
+  f->side = w.d_max + f->detect.margin;
+  CellList cells;
+  binGrains(w.grains, w.scene.cell, f->side, cells);
+  detectContacts(w.grains, cells, f->detect, w.contacts.warm, f->rows, &f->strip_begin);
+  partitionBands(f->strip_begin, w.scene.contacts.bands, f->bands);
+  f->coloured = f->rows;
+  std::vector<ContactRow> scratch;
+  colourContacts(f->coloured, w.grains.size(), w.scene.contacts.max_colours, f->colouring, scratch);
+  f->v_free = w.grains.v;
+  const Vec2 dv{0.0, w.scene.gravity.enabled ? -w.scene.gravity.g * w.scene.time.h : 0.0};
+  for (Vec2 &v : f->v_free) v += dv;
+  f->solve = {w.scene.contacts.tolerance, w.scene.contacts.max_sweeps, w.scene.contacts.relaxation};
+  std::cerr << fmt::format("gasgrain_bench: contact fixture on {}: {} grains, {} rows, {} colours + {} overflow rows, "
+                           "{} bands\n",
+                           f->packing, w.grains.size(), f->rows.size(), f->colouring.parallelColours(),
+                           f->colouring.overflowSize(), static_cast<int>(f->bands.begin.size()) - 2);
+  return f;
+}
+
+// The fixture, built on first use; nullptr (and the reason in `error`) when it cannot be built.
+const ContactFixture *fixture(std::string &error) {
+  static std::string failure;
+  static const std::unique_ptr<ContactFixture> f = [] {
+    try {
+      return makeFixture();
+    } catch (const std::exception &e) {
+      failure = e.what();
+      return std::unique_ptr<ContactFixture>{};
+    }
+  }();
+  error = failure;
+  return f.get();
+}
+
+enum class SolverKind { Sequential, Coloured, Strip };
+const char *solverName(SolverKind k) {
+  switch (k) {
+    case SolverKind::Sequential: return "sequential";
+    case SolverKind::Coloured: return "coloured";
+    case SolverKind::Strip: return "strip";
+  }
+  return "?";
+}
+
+void setCommonCounters(benchmark::State &state, const ContactFixture &f) {
+  state.counters["grains"] = static_cast<double>(f.world.grains.size());
+  state.counters["rows"] = static_cast<double>(f.rows.size());
+}
+
+void BM_Detect(benchmark::State &state, int workers) {
+  std::string err;
+  const ContactFixture *f = fixture(err);
+  if (!f) { state.SkipWithError(err.c_str()); return; }
+  Workers wk(workers);
+  const World &w = f->world;
+  CellList cells;
+  std::vector<ContactRow> rows;
+  std::vector<uint32_t> strips;
+  Stopwatch sw;
+  for (auto _ : state) {
+    sw.time(state, [&] {
+      binGrains(w.grains, w.scene.cell, f->side, cells);
+      detectContacts(w.grains, cells, f->detect, w.contacts.warm, rows, &strips);
+    });
+    benchmark::DoNotOptimize(rows.data());
+  }
+  setCommonCounters(state, *f);
+  state.counters["contacts"] = static_cast<double>(rows.size());
+  state.counters["workers"] = workers;
+  state.counters["ns_per_grain"] = 1e9 * sw.total / (static_cast<double>(state.iterations()) * w.grains.size());
+}
+
+// Applies the warm-start impulses of `rows` to `v` (what a solve does before its first sweep).
+void applyAll(std::span<const ContactRow> rows, std::vector<Vec2> &v, std::span<const double> inv_mass) {
+  for (const ContactRow &r : rows) applyImpulse(r, v.data(), inv_mass.data());
+}
+
+void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers) {
+  std::string err;
+  const ContactFixture *f = fixture(err);
+  if (!f) { state.SkipWithError(err.c_str()); return; }
+  Workers wk(workers);
+  const std::span<const double> im = f->world.grains.inv_mass;
+  std::vector<ContactRow> rows = kind == SolverKind::Coloured ? f->coloured : f->rows;
+  std::vector<Vec2> v = f->v_free;
+  applyAll(rows, v, im);
+  const double omega = f->solve.relaxation;
+  ColouredGS coloured;
+  StripGS strip;
+  Stopwatch sw;
+  for (auto _ : state) {
+    std::pair<double, double> sums{};
+    sw.time(state, [&] {
+      switch (kind) {
+        case SolverKind::Sequential: {  // SequentialGS::solve's sweep
+          double dsum = 0, psum = 0;
+          for (ContactRow &r : rows) {
+            dsum += solveRow(r, v.data(), im.data(), omega);
+            psum += r.p;
+          }
+          sums = {dsum, psum};
+          break;
+        }
+        case SolverKind::Coloured: sums = coloured.sweep(rows, f->colouring, v, im, omega); break;
+        case SolverKind::Strip: sums = strip.sweep(rows, f->bands, v, im, omega); break;
+      }
+    });
+    benchmark::DoNotOptimize(sums);
+  }
+  setCommonCounters(state, *f);
+  const double updates = static_cast<double>(state.iterations()) * static_cast<double>(rows.size());
+  state.counters["workers"] = workers;
+  state.counters["ns_per_update"] = 1e9 * sw.total / updates;
+  state.counters["ns_per_update_core"] = 1e9 * sw.total * workers / updates;
+  if (kind == SolverKind::Coloured) {
+    state.counters["colours"] = f->colouring.parallelColours();
+    state.counters["overflow_rows"] = f->colouring.overflowSize();
+  }
+  if (kind == SolverKind::Strip) state.counters["bands"] = static_cast<double>(f->bands.begin.size()) - 2;
+}
+
+void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
+  std::string err;
+  const ContactFixture *f = fixture(err);
+  if (!f) { state.SkipWithError(err.c_str()); return; }
+  constexpr int kWorkers = 2;
+  Workers wk(kWorkers);
+  const std::span<const double> im = f->world.grains.inv_mass;
+  const std::vector<ContactRow> &start = kind == SolverKind::Coloured ? f->coloured : f->rows;
+  const Colouring &col = kind == SolverKind::Coloured ? f->colouring : f->bands;
+  std::vector<ContactRow> rows;
+  std::vector<Vec2> v;
+  ContactSolver solver;
+  switch (kind) {
+    case SolverKind::Sequential: solver = SequentialGS{}; break;
+    case SolverKind::Coloured: solver = ColouredGS{}; break;
+    case SolverKind::Strip: solver = StripGS{}; break;
+  }
+  Stopwatch sw;
+  ContactSolveStats st;
+  double sweeps = 0;
+  bool converged = true;
+  for (auto _ : state) {
+    rows = start;  // untimed: a fresh copy of the step's input
+    if (!warm)
+      for (ContactRow &r : rows) r.p = 0.0;
+    v = f->v_free;
+    sw.time(state, [&] { st = std::visit([&](auto &s) { return s.solve(rows, col, v, im, f->solve); }, solver); });
+    sweeps += st.sweeps;
+    converged = converged && st.converged;
+  }
+  setCommonCounters(state, *f);
+  const double n = static_cast<double>(state.iterations());
+  state.counters["workers"] = kWorkers;
+  state.counters["sweeps"] = sweeps / n;
+  state.counters["converged"] = converged ? 1 : 0;
+  state.counters["residual"] = st.residual;
+  state.counters["tolerance"] = f->solve.tolerance;
+  state.counters["ns_per_update"] = sweeps > 0 ? 1e9 * sw.total / (sweeps * static_cast<double>(rows.size())) : 0.0;
+}
+
+void BM_SweepFloor(benchmark::State &state, int workers) {
+  std::string err;
+  const ContactFixture *f = fixture(err);
+  if (!f) { state.SkipWithError(err.c_str()); return; }
+  Workers wk(workers);
+  const std::span<const double> im = f->world.grains.inv_mass;
+  std::vector<ContactRow> rows = f->rows;
+  std::vector<std::vector<Vec2>> v(workers, f->v_free);  // private copies: no two workers share a line
+  for (auto &vk : v) applyAll(rows, vk, im);
+  const double omega = f->solve.relaxation;
+  const std::size_t n = rows.size();
+  std::vector<double> partial(2 * workers, 0.0);
+  Stopwatch sw;
+  for (auto _ : state) {
+    sw.time(state, [&] {
+      tbb::parallel_for(tbb::blocked_range<int>(0, workers, 1),
+                        [&](const tbb::blocked_range<int> &r) {
+                          for (int k = r.begin(); k < r.end(); ++k) {
+                            Vec2 *vk = v[k].data();
+                            double dsum = 0, psum = 0;
+                            for (std::size_t q = n * k / workers, e = n * (k + 1) / workers; q < e; ++q) {
+                              dsum += solveRow(rows[q], vk, im.data(), omega);
+                              psum += rows[q].p;
+                            }
+                            partial[2 * k] = dsum;
+                            partial[2 * k + 1] = psum;
+                          }
+                        },
+                        tbb::static_partitioner{});
+    });
+    benchmark::DoNotOptimize(partial.data());
+  }
+  setCommonCounters(state, *f);
+  const double updates = static_cast<double>(state.iterations()) * static_cast<double>(n);
+  state.counters["workers"] = workers;
+  state.counters["ns_per_update"] = 1e9 * sw.total / updates;
+  state.counters["ns_per_update_core"] = 1e9 * sw.total * workers / updates;
+}
+
+const bool registered = [] {
+  using benchmark::RegisterBenchmark;
+  for (int w : {1, 2})
+    RegisterBenchmark(fmt::format("BM_Detect/{}", w).c_str(), BM_Detect, w)->UseManualTime()->Unit(benchmark::kMillisecond);
+  for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip})
+    for (int w : {1, 2}) {
+      if (k == SolverKind::Sequential && w > 1) continue;  // one thread by construction
+      RegisterBenchmark(fmt::format("BM_ContactSweep/{}/{}", solverName(k), w).c_str(), BM_ContactSweep, k, w)
+          ->UseManualTime()->Unit(benchmark::kMillisecond);
+    }
+  for (int w : {1, 2})
+    RegisterBenchmark(fmt::format("BM_SweepFloor/{}", w).c_str(), BM_SweepFloor, w)
+        ->UseManualTime()->Unit(benchmark::kMillisecond);
+  for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip})
+    for (bool warm : {false, true})
+      RegisterBenchmark(fmt::format("BM_ContactSolve/{}/{}", solverName(k), warm ? "warm" : "cold").c_str(),
+                        BM_ContactSolve, k, warm)
+          ->UseManualTime()->Unit(benchmark::kMillisecond);
+  return true;
+}();
+
+}  // namespace
