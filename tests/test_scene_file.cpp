@@ -381,6 +381,7 @@ Scene everyFieldChanged() {
   c.overlap_correction = 0.5;
   c.reorder_interval = 0;
   c.max_colours = 64;
+  c.bands = 3;
   c.stop_on_cap = true;
   GasSettings &a = s.gas;
   a.enabled = true;
@@ -469,7 +470,7 @@ TEST(SceneFile, RoundTripReproducesEveryField) {
       EXPECT_NE(valueString(n), valueString(*c2)) << sec.str() << "." << k.str() << " not changed or not written";
     }
   }
-  EXPECT_GE(keys, 72u);
+  EXPECT_GE(keys, 73u);
 }
 
 TEST(SceneBuiltin, EveryBuiltinSceneRoundTripsExactly) {
@@ -501,7 +502,7 @@ TEST(SceneBuiltin, EveryBuiltinSceneParsesAndValidates) {
     EXPECT_NO_THROW(validateScene(s)) << name;
   }
   for (const char *required : {"dry-small", "pile", "pack-paper", "pack-small", "rain-small", "flip", "flip-small",
-                               "flip-glass", "flip-small-glass", "flip-a", "flip-small-a", "flip-b", "flip-small-b",
+                               "flip-small-long", "flip-glass", "flip-small-glass", "flip-a", "flip-small-a", "flip-b", "flip-small-b",
                                "bands", "bands-small", "pack-bands", "pack-bands-small"})
     EXPECT_TRUE(names.count(required)) << required;
   EXPECT_TRUE(builtinSceneText("no-such-scene").empty());
@@ -583,8 +584,10 @@ TEST(SceneBuiltin, FlipScenesMatchThePaper) {
   const Scene s = loadScene("flip-small");
   EXPECT_EQ(s.grains.packing_file, "@pack-small");
   EXPECT_EQ(s.gas.nodes_across, 40);
-  EXPECT_EQ(s.time.end, 0.25);
+  EXPECT_GT(s.time.end, 0.0);
   EXPECT_EQ(s.output.snapshot_interval, 0.005);
+  // The small main study runs past the restitution series' 0.25 s.
+  EXPECT_GE(loadScene("flip-small-long").time.end, 0.25);
 }
 
 // A variant differs from its base scene only in the fields that make it a variant.
@@ -595,17 +598,18 @@ TEST(SceneBuiltin, VariantsDifferFromTheirBaseOnlyWhereIntended) {
   };
   const std::vector<Variant> variants = {
       {"flip", "flip-glass", [](Scene &s) { s.grains.density = 1050; }},
-      {"flip-small", "flip-small-glass", [](Scene &s) { s.grains.density = 1050; }},
+      {"flip-small-long", "flip-small-glass", [](Scene &s) { s.grains.density = 1050; }},
       {"flip", "flip-a", [](Scene &s) { s.grains.transform = PackingTransform::Flip; }},
-      {"flip-small", "flip-small-a", [](Scene &s) { s.grains.transform = PackingTransform::Flip; }},
+      {"flip-small-long", "flip-small-a", [](Scene &s) { s.grains.transform = PackingTransform::Flip; }},
       {"flip", "flip-b", [](Scene &s) { s.grains.transform = PackingTransform::Flip; s.grains.trim_depth = 0; }},
-      {"flip-small", "flip-small-b", [](Scene &s) { s.grains.transform = PackingTransform::Flip; s.grains.trim_depth = 0; }},
+      {"flip-small-long", "flip-small-b", [](Scene &s) { s.grains.transform = PackingTransform::Flip; s.grains.trim_depth = 0; }},
       {"flip", "bands", [](Scene &s) {
          s.grains.packing_file = "@pack-paper"; s.grains.density = 1050; s.grains.d_min = 126e-6;
          s.grains.d_max = 154e-6; s.grains.band_height = 0; s.output.colour_by = ColourBy::None; }},
-      {"flip-small", "bands-small", [](Scene &s) {
+      {"flip-small-long", "bands-small", [](Scene &s) {
          s.grains.packing_file = "@pack-small"; s.grains.density = 1050; s.grains.d_min = 126e-6;
          s.grains.d_max = 154e-6; s.grains.band_height = 0; s.output.colour_by = ColourBy::None; }},
+      {"flip-small-long", "flip-small", [](Scene &s) { s.time.end = 0.3; s.output.snapshot_times = {0.0, 0.02, 0.04, 0.06, 0.09, 0.125, 0.19, 0.25, 0.28}; }},
       {"pack-paper", "pack-small", [](Scene &s) { s.cell = {0.056, 0.068}; s.grains.count = 160000; }},
   };
   for (const Variant &v : variants) {
@@ -684,7 +688,7 @@ TEST(SceneDocs, EveryKeyIsDocumented) {
       EXPECT_CONTAINS(page, "`" + std::string(sec.str()) + "." + std::string(k.str()) + "`");
     }
   }
-  EXPECT_GE(keys, 72u);
+  EXPECT_GE(keys, 73u);
   for (const auto &[name, description] : builtinScenes()) EXPECT_CONTAINS(page, "`" + name + "`");
 }
 
