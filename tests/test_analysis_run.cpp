@@ -3,7 +3,9 @@
 // fraction the analysis bins from the grains itself.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -218,5 +220,41 @@ TEST(AnalysisRun, PlotsAreDrawn) {
       EXPECT_LT(fs::file_size(out / png), 200u * 1024) << png;
     }
   }
+  fs::remove_all(dir);
+}
+
+// Scale check, not run by default (--gtest_also_run_disabled_tests): ten snapshots of the paper's size,
+// 160k grains and a 160 x 194 grid, analysed with grain exports; prints the time per snapshot.
+TEST(AnalysisRun, DISABLED_PaperSizeTiming) {
+  const fs::path dir = freshDir("papersize");
+  const int nx = 160, ny = 194;
+  const double l = 0.056 / nx;
+  for (int s = 0; s < 10; ++s) {
+    ga::Snapshot snap;
+    snap.t = 0.01 * s;
+    for (int64_t p = 0; p < 160000; ++p) {  // scattered over the column by two coprime strides
+      snap.grains.x.push_back(0.056 * double((p * 7919) % 160000) / 160000.0);
+      snap.grains.y.push_back(0.015 + 0.053 * double((p * 104729) % 160000) / 160000.0);
+      snap.grains.r.push_back(7e-5);
+    }
+    auto &f = snap.fields;
+    f.present = true;
+    f.l = l;
+    f.width = 0.056;
+    f.height = ny * l;
+    for (int i = 0; i < nx; ++i) f.x.push_back((i + 0.5) * l);
+    for (int j = 0; j < ny; ++j) f.y.push_back((j + 0.5) * l);
+    f.rho2 = ga::Field2D(nx, ny, 0.0);
+    for (int j = 45; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) f.rho2.at(j, i) = 0.8 + 0.05 * std::sin(0.3 * i * (s + 1) + j);
+    ga::writeSnapshot(dir / "snapshots" / fmt::format("snap_{:06d}.h5", s), snap);
+  }
+  ga::AnalyzeOptions opt;
+  opt.run_dir = dir;
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto res = ga::analyzeRun(opt);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("paper size: %d snapshots in %.2f s (%.3f s each)\n", res.snapshots, secs, secs / res.snapshots);
+  EXPECT_EQ(res.snapshots, 10);
   fs::remove_all(dir);
 }
