@@ -16,6 +16,7 @@
 #include <mutex>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "engine/io/atomic_file.hpp"
 #include "engine/io/packing_file.hpp"
@@ -28,6 +29,23 @@ namespace gg::bench {
 inline std::string envOr(const char *name, const std::string &fallback) {
   const char *v = std::getenv(name);
   return v && *v ? std::string(v) : fallback;
+}
+
+// Scene overrides for every benchmark scene, from GASGRAIN_BENCH_SET: "k=v" items (the CLI's --set)
+// separated by ';' or spaces, e.g. GASGRAIN_BENCH_SET="contacts.solver=sequential" times a
+// deliberately different configuration with the same build (tools/bench-compare's self-test).
+inline std::vector<std::string> benchOverrides() {
+  std::vector<std::string> out;
+  std::string item;
+  for (char c : envOr("GASGRAIN_BENCH_SET", "") + ";") {
+    if (c == ';' || c == ' ') {
+      if (!item.empty()) out.push_back(item);
+      item.clear();
+    } else {
+      item += c;
+    }
+  }
+  return out;
 }
 
 // The packing `name` ("pack-paper", "pack-small") as stored in the cache. Loaded once per process.

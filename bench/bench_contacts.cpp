@@ -74,7 +74,9 @@ std::unique_ptr<ContactFixture> makeFixture() {
   auto f = std::make_unique<ContactFixture>();
   f->packing = bench::envOr("GASGRAIN_BENCH_PACKING", "pack-paper");
   const Packing &pk = bench::storedPacking(f->packing);
-  const Scene scene = loadScene(bench::flipSceneOf(f->packing), {"grains.transform=none", "gas.enabled=false"});
+  std::vector<std::string> overrides = {"grains.transform=none", "gas.enabled=false"};
+  for (const std::string &o : bench::benchOverrides()) overrides.push_back(o);
+  const Scene scene = loadScene(bench::flipSceneOf(f->packing), overrides);
   Grains g = pk.grains;
   placePacking(g, scene);  // as stored: velocities zero, ids = file order
   f->world = makeWorld(scene, std::move(g));
@@ -299,21 +301,21 @@ void BM_SweepFloor(benchmark::State &state, int workers) {
 const bool registered = [] {
   using benchmark::RegisterBenchmark;
   for (int w : {1, 2})
-    RegisterBenchmark(fmt::format("BM_Detect/{}", w).c_str(), BM_Detect, w)->UseManualTime()->Unit(benchmark::kMillisecond);
+    RegisterBenchmark(fmt::format("BM_Detect/{}", w).c_str(), BM_Detect, w)->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
   for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip})
     for (int w : {1, 2}) {
       if (k == SolverKind::Sequential && w > 1) continue;  // one thread by construction
       RegisterBenchmark(fmt::format("BM_ContactSweep/{}/{}", solverName(k), w).c_str(), BM_ContactSweep, k, w)
-          ->UseManualTime()->Unit(benchmark::kMillisecond);
+          ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
     }
   for (int w : {1, 2})
     RegisterBenchmark(fmt::format("BM_SweepFloor/{}", w).c_str(), BM_SweepFloor, w)
-        ->UseManualTime()->Unit(benchmark::kMillisecond);
+        ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
   for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip})
     for (bool warm : {false, true})
       RegisterBenchmark(fmt::format("BM_ContactSolve/{}/{}", solverName(k), warm ? "warm" : "cold").c_str(),
                         BM_ContactSolve, k, warm)
-          ->UseManualTime()->Unit(benchmark::kMillisecond);
+          ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
   return true;
 }();
 

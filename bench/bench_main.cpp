@@ -113,7 +113,8 @@ void addMachineContext() {
                    command(fmt::format("git -C '{}' describe --always --dirty --abbrev=12 2>/dev/null", GASGRAIN_SOURCE_DIR)));
 #endif
   AddCustomContext("loadavg_at_start", readFirstLine("/proc/loadavg"));
-  for (const char *env : {"GASGRAIN_BENCH_PACKING", "GASGRAIN_BENCH_WARMUP_STEPS", "GASGRAIN_BENCH_MACHINE"}) {
+  for (const char *env : {"GASGRAIN_BENCH_PACKING", "GASGRAIN_BENCH_WARMUP_STEPS", "GASGRAIN_BENCH_SETTLE_STEPS",
+                          "GASGRAIN_BENCH_SET", "GASGRAIN_BENCH_MACHINE"}) {
     const char *v = std::getenv(env);
     AddCustomContext(env, v ? v : "");
   }

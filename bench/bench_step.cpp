@@ -110,7 +110,9 @@ struct StepFixture {
 
 std::unique_ptr<StepFixture> makeStepFixture(const SizeSpec &spec) {
   const Packing &pk = bench::storedPacking(spec.packing);
-  const Scene scene = loadScene(spec.scene, spec.overrides);
+  std::vector<std::string> overrides = spec.overrides;
+  for (const std::string &o : bench::benchOverrides()) overrides.push_back(o);
+  const Scene scene = loadScene(spec.scene, overrides);
   Grains g = spec.tiles > 1 ? bench::tileGrains(pk.grains, pk.meta.cell_width, spec.tiles, spec.tiles) : pk.grains;
   placePacking(g, scene);
   auto f = std::make_unique<StepFixture>();
@@ -195,7 +197,7 @@ const bool registered = [] {
   for (const SizeSpec &s : sizes())
     for (int w : {1, 2})
       benchmark::RegisterBenchmark(fmt::format("BM_Step/{}/{}", s.name, w).c_str(), BM_Step, &s, w)
-          ->UseManualTime()
+          ->UseManualTime()->MeasureProcessCPUTime()
           ->Unit(benchmark::kMillisecond);
   return true;
 }();
