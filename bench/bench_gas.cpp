@@ -4,18 +4,22 @@
 // -P div u source at the interface is active). No packing file is read.
 //
 //   BM_Smooth/<nodes_across>/<workers>               grains -> grid fields
-//   BM_PressureStep/<solver>/<nodes_across>          assembly + solve of one step, h = 1e-5 s, 2 workers
+//   BM_PressureStep/<solver>/<nodes_across>          assembly + solve of one step, h = 1e-5 s, 2 workers;
+//                                                    grains advance by h v and are re-smoothed between
+//                                                    steps (untimed), so the matrix evolves
 //                                                    (cg_lagged_N: refresh every N steps)
 //
 // Grids: 160 across (the paper, 160 x 194), 320 (320 x 389) and 640 (640 x 777). Each pressure
-// benchmark reports `ratio_to_cholmod`: its time per step over that of CHOLMOD (simplicial LDL^T,
-// refactorised every step) on the same grid, measured in the same process; `iterations` = solver
-// iterations per step.
+// benchmark reports `ms_per_step` (wall) and `cpu_ms_per_step` (calling thread), and
+// `ratio_to_cholmod` / `cpu_ratio_to_cholmod`: its time per step over the median step of CHOLMOD
+// (simplicial LDL^T, refactorised every step) on the same grid, measured in the same process;
+// `iterations` = solver iterations (CG updates) per step.
 #include <benchmark/benchmark.h>
 #include <tbb/global_control.h>
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <map>
 #include <random>
@@ -76,28 +80,54 @@ void BM_Smooth(benchmark::State &state) {
 BENCHMARK(BM_Smooth)->ArgsProduct({{160, 320, 640}, {1, 2}})->ArgNames({"nx", "workers"})
     ->Unit(benchmark::kMillisecond);
 
-// Time per step (s) of `steps` pressure steps after `warm` warm-up steps: the median.
-double medianStep(GasPhase &gas, int warm, int steps) {
-  for (int k = 0; k < warm; ++k) gas.solvePressure(kH);
-  std::vector<double> t;
+double threadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+struct StepTime {
+  double wall = 0, cpu = 0;  // s per step: median wall time, median calling-thread CPU time
+};
+
+// The grains move with their (fixed) velocities and are smoothed again before every solve, outside
+// the timed part, so that the matrix evolves as in a run (kappa, phi, u change; cg-lagged's factor
+// goes stale). Returns the wall and calling-thread CPU time of the solve alone (s).
+StepTime timedStep(GasPhase &gas, Grains &g, gg::PressureSolveStatus *status = nullptr) {
+  for (std::size_t i = 0; i < g.size(); ++i) g.x[i] += kH * g.v[i];
+  gas.smooth(g);
+  const auto t0 = std::chrono::steady_clock::now();
+  const double c0 = threadCpuSeconds();
+  const gg::PressureSolveStatus st = gas.solvePressure(kH);
+  const double c = threadCpuSeconds() - c0;
+  const double w = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (status) *status = st;
+  return {w, c};
+}
+
+// Median time per step of `steps` pressure steps after `warm` warm-up steps.
+StepTime medianStep(GasPhase &gas, Grains &g, int warm, int steps) {
+  for (int k = 0; k < warm; ++k) timedStep(gas, g);
+  std::vector<double> w, c;
   for (int k = 0; k < steps; ++k) {
-    const auto t0 = std::chrono::steady_clock::now();
-    gas.solvePressure(kH);
-    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    const StepTime t = timedStep(gas, g);
+    w.push_back(t.wall);
+    c.push_back(t.cpu);
   }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
+  std::sort(w.begin(), w.end());
+  std::sort(c.begin(), c.end());
+  return {w[w.size() / 2], c[c.size() / 2]};
 }
 
 // CHOLMOD refactor-every-step cost per grid, measured once per process (the reference of the ratios).
-double cholmodReference(int nx) {
-  static std::map<int, double> ref;
+StepTime cholmodReference(int nx) {
+  static std::map<int, StepTime> ref;
   auto it = ref.find(nx);
   if (it != ref.end()) return it->second;
-  const Grains &g = paperGrains();
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
+  Grains g = paperGrains();
   GasPhase gas(settings(nx, PressureSolverKind::Cholmod), kPaperCell, g);
-  gas.smooth(g);
-  const double t = medianStep(gas, 2, nx >= 640 ? 3 : 7);
+  const StepTime t = medianStep(gas, g, 2, nx >= 640 ? 3 : 7);
   ref[nx] = t;
   return t;
 }
@@ -105,43 +135,50 @@ double cholmodReference(int nx) {
 void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supernodal, int lag) {
   const int nx = static_cast<int>(state.range(0));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
-  const double ref = cholmodReference(nx);
-  const Grains &g = paperGrains();
+  const StepTime ref = cholmodReference(nx);
+  Grains g = paperGrains();
   GasPhase gas(settings(nx, kind, supernodal, lag), kPaperCell, g);
-  gas.smooth(g);
   // Past the first steps' transient (fewer on the big grids, where a CG step takes seconds); any
   // window of `lag` consecutive solves holds exactly one refresh.
   const int warm = nx <= 160 ? 10 : nx <= 320 ? 5 : 2;
-  for (int k = 0; k < warm; ++k) gas.solvePressure(kH);
+  for (int k = 0; k < warm; ++k) timedStep(gas, g);
   // cg-lagged: one benchmark iteration = one full refresh cycle of `lag` steps, so that the refresh
-  // is amortised exactly; the others: one step. ms_per_step is the figure to compare.
+  // is amortised exactly; the others: one step. The reported (manual) time is the solves' alone.
   const int per_iter = kind == PressureSolverKind::CgLagged ? lag : 1;
-  double total = 0, iters = 0;
+  double total = 0, cpu = 0, iters = 0;
   long n = 0;
   bool ok = true;
   for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
+    double wall = 0;
     for (int k = 0; k < per_iter; ++k) {
-      const gg::PressureSolveStatus st = gas.solvePressure(kH);
+      gg::PressureSolveStatus st;
+      const StepTime t = timedStep(gas, g, &st);
+      wall += t.wall;
+      cpu += t.cpu;
       iters += st.iterations;
       ok = ok && st.ok;
       ++n;
     }
-    total += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    total += wall;
+    state.SetIterationTime(wall);
   }
   if (!ok) state.SkipWithError(gas.lastSolveStatus().message.c_str());
   state.counters["steps_per_iter"] = per_iter;
   state.counters["ms_per_step"] = 1e3 * total / static_cast<double>(n);
+  // CPU time of the calling thread (the solves are serial; the assembly's share on the other
+  // worker is not counted): a load-insensitive companion of the wall time on a shared machine.
+  state.counters["cpu_ms_per_step"] = 1e3 * cpu / static_cast<double>(n);
   state.counters["iterations"] = iters / static_cast<double>(n);
-  state.counters["cholmod_ms"] = 1e3 * ref;
-  state.counters["ratio_to_cholmod"] = (total / static_cast<double>(n)) / ref;
+  state.counters["cholmod_ms"] = 1e3 * ref.wall;
+  state.counters["ratio_to_cholmod"] = (total / static_cast<double>(n)) / ref.wall;
+  state.counters["cpu_ratio_to_cholmod"] = (cpu / static_cast<double>(n)) / ref.cpu;
   state.counters["unknowns"] = static_cast<double>(gas.grid().nx) * gas.grid().ny;
 }
 
 // cg-lagged: lag 10 is the scene default; 25 and 50 show the refresh cadence as a cost knob.
 #define GAS_PRESSURE_BENCH(name, kind, supernodal, lag)                                               \
   BENCHMARK_CAPTURE(BM_PressureStep, name, kind, supernodal, lag)->Arg(160)->Arg(320)->Arg(640)->ArgName("nx") \
-      ->Unit(benchmark::kMillisecond)
+      ->UseManualTime()->Unit(benchmark::kMillisecond)
 
 GAS_PRESSURE_BENCH(cholmod, PressureSolverKind::Cholmod, false, 10);
 GAS_PRESSURE_BENCH(cholmod_supernodal, PressureSolverKind::Cholmod, true, 10);

@@ -25,6 +25,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <stdexcept>
 
 #include "engine/gas/cic.hpp"
 #include "engine/gas/pressure_system.hpp"
@@ -63,13 +64,15 @@ void validate(const GasSettings &s, const CellBox &box, int ny) {
   if (s.lag < 1) bad("gas.lag", s.lag, "must be >= 1 (steps)");
 }
 
-GasGrid makeGrid(const GasSettings &s, const CellBox &box) {
+// The grid of the settings, after checking them (throws SceneError).
+GasGrid checkedGrid(const GasSettings &s, const CellBox &box) {
   GasGrid g;
   g.nx = s.nodes_across;
   g.width = box.width;
   g.height = box.height;
   g.l = box.width / std::max(1, s.nodes_across);
-  g.ny = static_cast<int>(std::lround(box.height / g.l));
+  g.ny = g.l > 0 ? static_cast<int>(std::lround(box.height / g.l)) : 0;
+  validate(s, box, g.ny);
   return g;
 }
 
@@ -100,10 +103,11 @@ struct GasPhase::Impl {
   PressureSystemBuilder system;
   PressureSolver solver;
   PressureSolveStatus last;
+  std::vector<double> analysis_values;  // the matrix values analyze() saw (checkpoints)
 
   Impl(const GasSettings &gs, const CellBox &box)
-      : s(gs), g(makeGrid(gs, box)),
-        system((validate(gs, box, g.ny), g), {gs.open_left, gs.open_right, gs.open_bottom, gs.open_top}),
+      : s(gs), g(checkedGrid(gs, box)),
+        system(g, {gs.open_left, gs.open_right, gs.open_bottom, gs.open_top}),
         solver(gs) {
     n = static_cast<std::size_t>(g.nx) * g.ny;
     inv_l = 1.0 / g.l;
@@ -346,12 +350,12 @@ GasPhase::GasPhase(const GasSettings &settings, const CellBox &box, const Grains
   m.smooth(grains);
   // Symbolic analysis once, on the pattern with representative values (UMFPACK's symbolic pass
   // looks at them; CHOLMOD's does not).
-  const double h = kNominalH;
-  std::fill(m.K.begin(), m.K.end(), 0.0);
   for (std::size_t k = 0; k < m.n; ++k) m.K[k] = m.s.p0 * m.kappa[k] / m.s.viscosity;
-  PressureAssemblyInput in{m.K, m.phi, m.ux, m.uy, {m.p.data(), m.n}, m.s.p0, h, m.s.theta, m.solver.system()};
+  PressureAssemblyInput in{m.K, m.phi, m.ux, m.uy, {m.p.data(), m.n}, m.s.p0, kNominalH, m.s.theta, m.solver.system()};
   m.system.assemble(in, m.b);
-  m.solver.analyze(m.system.matrix());
+  const PressureMatrix &A = m.system.matrix();
+  m.analysis_values.assign(A.valuePtr(), A.valuePtr() + A.nonZeros());
+  m.solver.analyze(A);
 }
 GasPhase::~GasPhase() = default;
 GasPhase::GasPhase(GasPhase &&) noexcept = default;
@@ -380,6 +384,28 @@ double GasPhase::gasMass() const {
   double sum = 0;
   for (std::size_t k = 0; k < m.n; ++k) sum += m.phi[k] * (m.s.p0 + m.p[static_cast<Eigen::Index>(k)]);
   return sum * m.g.l * m.g.l;
+}
+
+GasRestartState GasPhase::restartState() const {
+  const Impl &m = *impl_;
+  PressureSolver::State ps = m.solver.state();
+  return {m.d, static_cast<uint64_t>(m.d_count), m.analysis_values, ps.solves, std::move(ps.factor_values)};
+}
+
+void GasPhase::restore(const GasRestartState &st, const Grains &grains) {
+  Impl &m = *impl_;
+  PressureMatrix &A = m.system.matrix();
+  if (st.analysis_values.size() != static_cast<std::size_t>(A.nonZeros()))
+    throw std::runtime_error(fmt::format("gas restart state: {} matrix values for a pattern of {}",
+                                         st.analysis_values.size(), A.nonZeros()));
+  std::copy(st.analysis_values.begin(), st.analysis_values.end(), A.valuePtr());
+  m.analysis_values = st.analysis_values;
+  m.solver.analyze(A);
+  if (!m.solver.restore(A, {st.solver_solves, st.factor_values}))
+    throw std::runtime_error("gas restart state: the pressure solver state does not fit this solver");
+  m.d = st.diameter;
+  m.d_count = static_cast<std::size_t>(st.diameter_count);
+  m.smooth(grains);  // A's values are rewritten by the next assemble
 }
 
 }  // namespace gg
