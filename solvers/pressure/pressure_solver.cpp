@@ -251,6 +251,7 @@ struct CgLaggedSolver {
   Vec x0;
   int lag;
   long solves = 0;
+  std::vector<double> factor_values;  // A's values at the last refresh, for checkpoints
   explicit CgLaggedSolver(const GasSettings &s) : factor(s.supernodal), lag(std::max(1, s.lag)) {
     cg.setTolerance(s.tolerance);
     cg.setMaxIterations(s.max_iterations);
@@ -262,14 +263,37 @@ struct CgLaggedSolver {
     return factor.analyze(A);
   }
   PressureSolveStatus solve(const PressureMatrix &A, const Vec &b, Vec &x) {
-    if (solves++ % lag == 0 && !factor.factorize(A)) {
-      solves = 0;  // retry the refresh next step
-      return failed(fmt::format("cg-lagged: preconditioner factorisation failed, status {}", factor.status()));
+    if (solves++ % lag == 0) {
+      factor_values.assign(A.valuePtr(), A.valuePtr() + A.nonZeros());
+      if (!factor.factorize(A)) {
+        solves = 0;  // retry the refresh next step
+        return failed(fmt::format("cg-lagged: preconditioner factorisation failed, status {}", factor.status()));
+      }
     }
     return runCg(cg, A, b, x, x0, "cg-lagged");
   }
 };
 
+}  // namespace
+
+// Restart state: only cg-lagged carries any (its factor is rebuilt from the saved values).
+namespace {
+PressureSolver::State solverState(const CgLaggedSolver &s) { return {s.solves, s.factor_values}; }
+template <class S>
+PressureSolver::State solverState(const S &) { return {}; }
+
+bool restoreSolver(CgLaggedSolver &s, PressureMatrix &A, const PressureSolver::State &st) {
+  s.solves = static_cast<long>(st.solves);
+  s.factor_values = st.factor_values;
+  if (st.solves % s.lag == 0) return true;  // the next solve refreshes the factor anyway
+  if (st.factor_values.size() != static_cast<std::size_t>(A.nonZeros())) return false;
+  std::copy(st.factor_values.begin(), st.factor_values.end(), A.valuePtr());
+  return s.factor.factorize(A);
+}
+template <class S>
+bool restoreSolver(S &, PressureMatrix &, const PressureSolver::State &st) {
+  return st.solves == 0 && st.factor_values.empty();
+}
 }  // namespace
 
 // The solvers hold library objects that cannot move (UmfPackLU), so the variant is emplaced in place.
@@ -320,6 +344,28 @@ PressureSolveStatus PressureSolver::solve(const PressureMatrix &A, const Eigen::
           return failed("pressure solver: none selected");
         else
           return s.solve(A, b, x);
+      },
+      impl_->s);
+}
+
+PressureSolver::State PressureSolver::state() const {
+  return std::visit(
+      [](const auto &s) -> State {
+        if constexpr (std::is_same_v<std::decay_t<decltype(s)>, std::monostate>)
+          return {};
+        else
+          return solverState(s);
+      },
+      impl_->s);
+}
+
+bool PressureSolver::restore(PressureMatrix &A, const State &st) {
+  return std::visit(
+      [&](auto &s) -> bool {
+        if constexpr (std::is_same_v<std::decay_t<decltype(s)>, std::monostate>)
+          return false;
+        else
+          return restoreSolver(s, A, st);
       },
       impl_->s);
 }

@@ -11,7 +11,9 @@
 // The concrete solver is a std::variant inside the pimpl: one dispatch per solve, nothing per entry.
 // Only engine/gas/*.cpp and the tests include this header; GasPhase's public header never sees Eigen.
 #include <Eigen/SparseCore>
+#include <cstdint>
 #include <memory>
+#include <vector>
 
 #include "engine/gas/gas_phase.hpp"
 #include "engine/scene.hpp"
@@ -42,6 +44,18 @@ class PressureSolver {
   // The status carries ok = false and a message for: info() != Success, a non-finite result, CG not
   // converged within gas.max_iterations.
   PressureSolveStatus solve(const PressureMatrix &A, const Eigen::VectorXd &b, Eigen::VectorXd &x);
+
+  // What a solver carries from one solve to the next (checkpoints): cg-lagged's solve counter and the
+  // matrix values its current preconditioner factor was computed from; nothing for the others.
+  struct State {
+    int64_t solves = 0;                 // solves since construction, modulo the refresh logic (-)
+    std::vector<double> factor_values;  // A's values at the last refresh (empty: no factor in use)
+  };
+  State state() const;
+  // Restores a State of a solver with the same settings, after analyze(). A (the analysed pattern)
+  // is scratch: it receives factor_values, which are factorised when the lagged factor is in use.
+  // Returns false when the sizes do not match or the factorisation fails.
+  bool restore(PressureMatrix &A, const State &s);
 
  private:
   struct Impl;
