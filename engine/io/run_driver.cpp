@@ -7,6 +7,7 @@
 #include <ostream>
 
 #include "engine/io/atomic_file.hpp"
+#include "engine/io/checkpoint.hpp"
 #include "engine/io/png_frame.hpp"
 #include "engine/io/scene_file.hpp"
 #include "engine/io/series.hpp"
@@ -104,15 +105,33 @@ RunDriver::RunDriver(World world, const std::filesystem::path &dir, RunOptions o
   pressure_reporter_ = std::make_unique<Reporter>(Reporter{"pressure solve failed", &sum_.pressure_failure});
 }
 
+RunDriver::RunDriver(World world, const std::filesystem::path &dir, RunOptions opts, ResumePoint resume)
+    : RunDriver(std::move(world), dir, opts) {
+  st_ = std::move(resume.state);  // sum_ refers into st_: still valid
+  resumed_ = true;
+  resume_series_bytes_ = resume.series_bytes;
+  wall_before_ = st_.totals.wall_seconds;
+}
+
 RunDriver::~RunDriver() = default;
 
 void RunDriver::start() {
   t_start_ = Clock::now();
+  t_checkpoint_ = t_start_;
   writeTextAtomically(paths_.scene(), sceneToToml(w_.scene));
   if (plan_.snapshotsOn()) std::filesystem::create_directories(paths_.snapshots());
   if (plan_.framesOn()) std::filesystem::create_directories(paths_.frames());
-  series_ = std::make_unique<SeriesWriter>(paths_.series(), w_.gas != nullptr);
-  if (w_.gas) st_.gas_mass0 = w_.gas->gasMass();
+  if (resumed_) {
+    // Rows after the checkpoint are cut off; the gas-mass reference stays the one of t = 0.
+    series_ = std::make_unique<SeriesWriter>(paths_.series(), w_.gas != nullptr, resume_series_bytes_, st_.series_rows);
+    // Temporary files of a checkpoint write that was killed.
+    std::error_code ec;
+    for (const auto &e : std::filesystem::directory_iterator(checkpointPath().parent_path(), ec))
+      if (e.path().filename().string().find(".tmp") != std::string::npos) std::filesystem::remove(e.path(), ec);
+  } else {
+    series_ = std::make_unique<SeriesWriter>(paths_.series(), w_.gas != nullptr);
+    if (w_.gas) st_.gas_mass0 = w_.gas->gasMass();
+  }
   series_->setGasMass0(st_.gas_mass0);
   started_ = true;
   writeOutputs(w_.step >= plan_.end_step);
@@ -130,6 +149,7 @@ void RunDriver::end(RunEnd why, std::string reason) {
 bool RunDriver::advance() {
   if (!started_) start();
   if (ended_) return false;
+  if (opts_.stop_signal && opts_.stop_signal->load(std::memory_order_relaxed) != 0) requestStop();
   if (stop_requested_.load(std::memory_order_relaxed)) {
     writeOutputs(true);
     end(RunEnd::StopRequested, fmt::format("stop requested at step {}, t = {:.9g} s", w_.step, w_.t));
@@ -165,8 +185,29 @@ bool RunDriver::advance() {
   const bool last = stop || w_.step >= plan_.end_step;
   writeOutputs(last);
   if (!stop && last) end(RunEnd::Completed, {});
+  // A periodic checkpoint (finish() writes the last one). A failed write is a warning: the run and
+  // the previous checkpoint go on.
+  const double every = w_.scene.output.checkpoint_interval;
+  if (!ended_ && every > 0 && std::chrono::duration<double>(Clock::now() - t_checkpoint_).count() >= every) {
+    try {
+      writeCheckpointNow();
+    } catch (const std::exception &e) {
+      t_checkpoint_ = Clock::now();
+      if (opts_.log) { clearProgress(); *opts_.log << "gasgrain: warning: checkpoint not written: " << e.what() << "\n" << std::flush; }
+    }
+  }
   progressLine(false);
   return !ended_;
+}
+
+std::filesystem::path RunDriver::checkpointPath() const { return checkpointFile(paths_.dir); }
+
+void RunDriver::writeCheckpointNow() {
+  if (!series_) throw std::logic_error("RunDriver::writeCheckpointNow before start()");
+  st_.totals.wall_seconds = wall_before_ + std::chrono::duration<double>(Clock::now() - t_start_).count();
+  writeCheckpoint(checkpointPath(), checkpointPrevFile(paths_.dir), w_, st_, std::filesystem::file_size(paths_.series()));
+  checkpoint_step_ = w_.step;
+  t_checkpoint_ = Clock::now();
 }
 
 void RunDriver::writeOutputs(bool last) {
@@ -220,10 +261,13 @@ RunSummary RunDriver::finish() {
   clearProgress();
   sum_.final_step = w_.step;
   sum_.final_t = w_.t;
-  sum_.wall_seconds = std::chrono::duration<double>(Clock::now() - t_start_).count();
   sum_.series_rows = st_.series_rows;
   sum_.snapshots = st_.snapshots.size();
   sum_.frames = static_cast<std::size_t>(st_.frames);
+  writeCheckpointNow();  // after the last outputs, so that a resume finds them in its DriverState
+  sum_.wall_seconds = wall_before_ + std::chrono::duration<double>(Clock::now() - t_start_).count();
+  sum_.state_hash = stateHash(w_);
+  sum_.checkpoint_step = checkpoint_step_;
   if (opts_.log) {
     if (!sum_.stop_reason.empty()) *opts_.log << "gasgrain: " << sum_.stop_reason << "\n";
     if (opts_.summary) *opts_.log << summaryText();
@@ -263,6 +307,9 @@ std::string RunDriver::summaryText() const {
   if (w_.gas) out += fmt::format("gasgrain:   failed pressure solves: {}\n", incidents(s.pressure_failure));
   out += fmt::format("gasgrain:   wrote {} series rows, {} snapshots, {} frames to {}\n", series_ ? series_->rows() : 0,
                      st_.snapshots.size(), st_.frames, paths_.dir.string());
+  if (checkpoint_step_ >= 0)
+    out += fmt::format("gasgrain:   checkpoint at step {} in {}\n", checkpoint_step_, checkpointPath().string());
+  out += fmt::format("gasgrain:   state hash {:#018x}\n", stateHash(w_));
   return out;
 }
 

@@ -3,7 +3,9 @@
 // time and writes the run directory's outputs on a plan fixed in whole steps. No globals: all state
 // of a run is in the RunDriver, so a checkpoint can save it and --resume can rebuild it (the plan is
 // a pure function of the scene and the step, the counters are plain members), and a signal handler
-// only has to call requestStop().
+// only has to set the flag that RunOptions::stop_signal points to (or call requestStop()).
+// Checkpoints (engine/io/checkpoint.hpp) go to DIR/checkpoints/ every output.checkpoint_interval
+// wall seconds and at the end of every run, whatever ended it.
 #include <array>
 #include <atomic>
 #include <chrono>
@@ -44,13 +46,16 @@ struct RunOptions {
   bool progress = true;         // progress lines every output.progress_interval wall seconds
   bool summary = true;          // the summary at the end
   bool tty = false;             // progress line overwritten in place (\r) instead of new lines
+  // Polled once per step: non-zero (the number of the signal that asked, by convention) ends the run
+  // like requestStop(). Points at the CLI's signal flag; null = none.
+  const std::atomic<int> *stop_signal = nullptr;
 };
 
 enum class RunEnd {
   Completed,                 // reached the end time
   StoppedOnCap,              // a contact solve hit the sweep cap and contacts.stop_on_cap is set
   StoppedOnPressureFailure,  // a pressure solve failed and gas.stop_on_failure is set
-  StopRequested,             // requestStop() (SIGINT/SIGTERM in a later version)
+  StopRequested,             // requestStop() or RunOptions::stop_signal (SIGINT/SIGTERM in the CLI)
 };
 const char *runEndName(RunEnd e);
 
@@ -63,14 +68,17 @@ struct Incidents {
 
 struct RunSummary {
   RunEnd end = RunEnd::Completed;
-  int64_t steps = 0;              // steps taken by this driver (-)
+  int64_t steps = 0;              // steps taken by this run, resumed segments included (-)
   int64_t final_step = 0;
   double final_t = 0;             // (s)
-  double wall_seconds = 0;        // from start() to finish() (s)
+  double wall_seconds = 0;        // from start() to finish(), resumed segments included (s)
   std::array<double, static_cast<int>(Stage::Count)> stage_seconds{};  // summed StepProfile (s)
   Incidents sweep_cap, pressure_failure;
   std::size_t series_rows = 0, snapshots = 0, frames = 0;
   std::string stop_reason;        // when end != Completed
+  // Set by finish(), not stored in checkpoints:
+  uint64_t state_hash = 0;        // stateHash() of the final state
+  int64_t checkpoint_step = -1;   // step of the last checkpoint written (-1: none)
 };
 
 // The driver's state beyond the World: with the World, what a checkpoint stores so that --resume
@@ -84,10 +92,21 @@ struct DriverState {
   RunSummary totals;                      // steps, stage times and incidents so far
 };
 
+// Where a resumed run picks its outputs up: the checkpoint's DriverState and series.csv's length
+// then (rows after it were written after the checkpoint and are cut off).
+struct ResumePoint {
+  DriverState state;
+  std::uintmax_t series_bytes = 0;
+};
+
 class RunDriver {
  public:
   // `dir` must have been prepared (prepareRunDirectory); `world` is validated (makeWorld).
   RunDriver(World world, const std::filesystem::path &dir, RunOptions opts);
+  // A resumed run: `world` restored from a checkpoint (restoreWorld), whose outputs in `dir` were
+  // checked (checkRunOutputs). Outputs continue the earlier ones; none already written is rewritten
+  // except those of steps after the checkpoint, which the resumed run writes again identically.
+  RunDriver(World world, const std::filesystem::path &dir, RunOptions opts, ResumePoint resume);
   ~RunDriver();
   RunDriver(const RunDriver &) = delete;
   RunDriver &operator=(const RunDriver &) = delete;
@@ -103,6 +122,10 @@ class RunDriver {
   RunSummary run();
   // Ends the run after the current step (safe to call from another thread or a signal handler).
   void requestStop() { stop_requested_.store(true, std::memory_order_relaxed); }
+  // Writes a checkpoint of the current step now (also done on the interval and by finish()).
+  void writeCheckpointNow();
+  std::filesystem::path checkpointPath() const;
+  int64_t checkpointStep() const { return checkpoint_step_; }  // -1: none written by this driver
 
   const World &world() const { return w_; }
   const OutputPlan &plan() const { return plan_; }
@@ -127,7 +150,11 @@ class RunDriver {
   RunSummary &sum_ = st_.totals;
   bool started_ = false, ended_ = false;
   std::atomic<bool> stop_requested_{false};
-  Clock::time_point t_start_, t_progress_;
+  Clock::time_point t_start_, t_progress_, t_checkpoint_;
+  bool resumed_ = false;
+  std::uintmax_t resume_series_bytes_ = 0;
+  double wall_before_ = 0;        // wall seconds of the segments before a resume (s)
+  int64_t checkpoint_step_ = -1;
   int64_t progress_step_ = 0;
   bool progress_shown_ = false;  // a TTY progress line is on screen
   std::unique_ptr<Reporter> cap_reporter_, pressure_reporter_;

@@ -59,6 +59,15 @@ SeriesWriter::SeriesWriter(const std::filesystem::path &path, bool gas) : path_(
   if (std::fputs(h.c_str(), f_) < 0 || std::fflush(f_) != 0) throw std::runtime_error("cannot write " + path.string());
 }
 
+SeriesWriter::SeriesWriter(const std::filesystem::path &path, bool gas, std::uintmax_t bytes, std::size_t rows)
+    : path_(path), gas_(gas), rows_(rows) {
+  std::error_code ec;
+  std::filesystem::resize_file(path, bytes, ec);
+  if (ec) throw std::runtime_error("cannot cut " + path.string() + " to " + std::to_string(bytes) + " bytes: " + ec.message());
+  f_ = std::fopen(path.c_str(), "ab");
+  if (!f_) throw std::runtime_error("cannot open " + path.string() + " for appending");
+}
+
 SeriesWriter::~SeriesWriter() {
   if (f_) std::fclose(f_);
 }

@@ -3,6 +3,7 @@
 // own header comment lines ("# column: unit, meaning") and in docs/OUTPUTS.md. Rows are appended and
 // flushed one at a time, so a killed run leaves every completed row (and at most one partial last
 // line, which a resume truncates).
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <span>
@@ -28,6 +29,9 @@ class SeriesWriter {
  public:
   // Creates (truncates) the file and writes the header.
   SeriesWriter(const std::filesystem::path &path, bool gas);
+  // Continues an existing file (a resumed run): cuts it to its first `bytes` bytes, which hold the
+  // header and `rows` rows, and appends after them.
+  SeriesWriter(const std::filesystem::path &path, bool gas, std::uintmax_t bytes, std::size_t rows);
   ~SeriesWriter();
   SeriesWriter(const SeriesWriter &) = delete;
   SeriesWriter &operator=(const SeriesWriter &) = delete;

@@ -1,8 +1,15 @@
 // gasgrain run [SCENE] --out DIR: validates everything (scene, packing, grains, the output directory)
 // before anything is written, then hands a World to the RunDriver (engine/io/run_driver.hpp).
+// gasgrain run --resume DIR: the same for a World restored from DIR's checkpoint (checkpoint.hpp),
+// checked (checksum, scene, series.csv) before anything in DIR is touched.
+// SIGINT and SIGTERM end a run cleanly after the current step: outputs and a checkpoint are written,
+// the exit code is 128 + the signal (130, 143); a second signal kills at once (the checkpoint files
+// are replaced atomically, so the previous one survives).
 #include <tbb/global_control.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <csignal>
 #include <cmath>
 #include <fmt/format.h>
 #include <iostream>
@@ -11,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/io/checkpoint.hpp"
 #include "engine/io/packing_file.hpp"
 #include "engine/io/run_dir.hpp"
 #include "engine/io/run_driver.hpp"
@@ -25,9 +33,43 @@ namespace {
 // The scene `gasgrain run` runs when no SCENE is given. The one place that names it.
 constexpr const char *kDefaultRunScene = "flip-small";
 
+// The one global a signal handler needs: the number of the signal that asked the run to stop (0 =
+// none). A lock-free atomic, so storing to it is async-signal-safe; the driver polls it once per step
+// through RunOptions::stop_signal. Nothing else is shared with the handler.
+std::atomic<int> g_stop_signal{0};
+static_assert(std::atomic<int>::is_always_lock_free);
+
+extern "C" void onStopSignal(int sig) { g_stop_signal.store(sig, std::memory_order_relaxed); }
+
+// SIGINT and SIGTERM set g_stop_signal while a run is in its loop; the earlier handlers come back
+// afterwards. SA_RESETHAND: the second signal takes the default action (the user insists).
+class StopSignals {
+ public:
+  StopSignals() {
+    g_stop_signal.store(0);
+    struct sigaction sa{};
+    sa.sa_handler = onStopSignal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = SA_RESETHAND;
+    ::sigaction(SIGINT, &sa, &old_int_);
+    ::sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopSignals() {
+    ::sigaction(SIGINT, &old_int_, nullptr);
+    ::sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  StopSignals(const StopSignals &) = delete;
+  StopSignals &operator=(const StopSignals &) = delete;
+
+ private:
+  struct sigaction old_int_{}, old_term_{};
+};
+
 struct RunArgs {
   std::string scene = kDefaultRunScene;
+  bool has_scene = false;
   std::string out;
+  std::string resume;  // run directory to resume; empty = a new run
   double until = 0;
   bool has_until = false;
   std::vector<std::string> sets;
@@ -41,10 +83,100 @@ std::string stageList(const World &w) {
   return s;
 }
 
+int runDriver(RunDriver &driver, const std::string &dir) {
+  const RunSummary s = [&] {
+    StopSignals signals;
+    return driver.run();
+  }();
+  if (s.end == RunEnd::StopRequested) {
+    const int sig = g_stop_signal.load();
+    std::cerr << fmt::format("gasgrain: to continue from the checkpoint at step {}: gasgrain run --resume '{}'\n",
+                             s.checkpoint_step, dir)
+              << std::flush;
+    return sig > 0 ? 128 + sig : 130;
+  }
+  return (s.end == RunEnd::StoppedOnCap || s.end == RunEnd::StoppedOnPressureFailure) ? 3 : 0;
+}
+
+RunOptions runOptions(const RunArgs &a) {
+  RunOptions opts;
+  opts.log = &std::cerr;
+  opts.progress = !a.quiet;
+  opts.summary = !a.quiet;
+  opts.tty = ::isatty(STDERR_FILENO) != 0;
+  opts.stop_signal = &g_stop_signal;
+  return opts;
+}
+
+// gasgrain run --resume DIR [--until T]: the checkpoint, DIR/scene.toml and series.csv are checked
+// before anything is written; a bad one is refused with exit code 2 and DIR stays as it was.
+int resumeCommand(const RunArgs &a, std::size_t workers) {
+  const std::filesystem::path dir = a.resume;
+  std::optional<World> world;
+  ResumePoint resume;
+  try {
+    if (a.has_scene || !a.out.empty() || !a.sets.empty() || a.force)
+      throw SceneError("--resume", a.resume, "takes no SCENE, --out, --set or --force: the run directory holds them");
+    if (!std::filesystem::is_directory(dir))
+      throw CheckpointError(fmt::format("{}: not a run directory", dir.string()));
+    const std::filesystem::path file = checkpointFile(dir);
+    if (!std::filesystem::exists(file)) {
+      const std::filesystem::path prev = checkpointPrevFile(dir);
+      throw CheckpointError(std::filesystem::exists(prev)
+                                ? fmt::format("{}: missing, but {} is there: rename it to checkpoint.bin to resume from it",
+                                              file.string(), prev.string())
+                                : fmt::format("{}: missing: no checkpoint to resume from", file.string()));
+    }
+    Checkpoint c = readCheckpoint(file);
+    Scene scene = loadScene((dir / "scene.toml").string());
+    if (a.has_until) {
+      if (!(a.until > 0) || !std::isfinite(a.until))
+        throw SceneError("--until", fmt::format("{}", a.until), "must be a positive, finite end time (s)");
+      scene.time.end = a.until;
+    }
+    if (std::llround(scene.time.end / scene.time.h) < c.step)
+      throw SceneError(a.has_until ? "--until" : "time.end", fmt::format("{}", scene.time.end),
+                       fmt::format("the checkpoint is at t = {} s (step {}): the end time may not lie before it", c.t, c.step));
+    world.emplace(restoreWorld(scene, c));
+    checkRunOutputs(dir, c);
+    resume.state = std::move(c.driver);
+    resume.series_bytes = c.series_bytes;
+  } catch (const CheckpointError &e) {
+    std::cerr << "gasgrain run: error: cannot resume: " << e.what() << "\n";
+    return 2;
+  } catch (const SceneError &e) {
+    std::cerr << "gasgrain run: error: cannot resume: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception &e) {
+    std::cerr << "gasgrain run: error: cannot resume: " << e.what() << "\n";
+    return 1;
+  }
+
+  try {
+    RunDriver driver(std::move(*world), dir, runOptions(a), std::move(resume));
+    const World &w = driver.world();
+    if (!a.quiet)
+      std::cerr << fmt::format("gasgrain: resuming '{}' at t = {} s (step {}): {} grains, {}; to t = {} s ({} steps) "
+                               "on {} TBB workers\n",
+                               w.scene.name, w.t, w.step, w.grains.size(), w.gas ? "gas on" : "dry", w.scene.time.end,
+                               std::max<int64_t>(0, driver.plan().end_step - w.step), workers)
+                << std::flush;
+    return runDriver(driver, a.resume);
+  } catch (const std::exception &e) {
+    std::cerr << "\ngasgrain run: error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
 int runCommand(const RunArgs &a) {
   std::optional<tbb::global_control> threads;
   if (a.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(a.threads));
   const auto workers = tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism);
+  if (!a.resume.empty()) return resumeCommand(a, workers);
+  if (a.out.empty()) {
+    std::cerr << "gasgrain run: error: --out DIR is required (or --resume DIR)\n";
+    return 2;
+  }
 
   // 1. Everything that can be refused is checked here, before the output directory exists.
   World world;
@@ -72,12 +204,7 @@ int runCommand(const RunArgs &a) {
   // 2. Run.
   try {
     prepareRunDirectory(a.out, a.force);
-    RunOptions opts;
-    opts.log = &std::cerr;
-    opts.progress = !a.quiet;
-    opts.summary = !a.quiet;
-    opts.tty = ::isatty(STDERR_FILENO) != 0;
-    RunDriver driver(std::move(world), a.out, opts);
+    RunDriver driver(std::move(world), a.out, runOptions(a));
     const World &w = driver.world();
     if (!a.quiet)
       std::cerr << fmt::format("gasgrain: scene '{}': {} grains, {}; stages: {}\n"
@@ -85,8 +212,7 @@ int runCommand(const RunArgs &a) {
                                w.scene.name, w.grains.size(), w.gas ? "gas on" : "dry", stageList(w), w.scene.time.end,
                                w.scene.time.h, driver.plan().end_step - w.step, workers, a.out)
                 << std::flush;
-    const RunSummary s = driver.run();
-    return (s.end == RunEnd::StoppedOnCap || s.end == RunEnd::StoppedOnPressureFailure) ? 3 : 0;
+    return runDriver(driver, a.out);
   } catch (const std::exception &e) {
     std::cerr << "\ngasgrain run: error: " << e.what() << "\n";
     return 1;
@@ -102,13 +228,19 @@ void addRunCommand(CLI::App &app) {
                   fmt::format("Built-in scene name (see `gasgrain scenes`) or path to a .toml scene file "
                               "[default: {}]",
                               kDefaultRunScene))
-      ->type_name("SCENE");
+      ->type_name("SCENE")
+      ->each([args](const std::string &) { args->has_scene = true; });
   cmd->add_option("--out,-o", args->out,
-                  "Run directory to create: scene.toml, series.csv, snapshots/, frames/ (docs/OUTPUTS.md). "
-                  "Refused if it exists and is not empty, unless --force")
-      ->required()
+                  "Run directory to create: scene.toml, series.csv, snapshots/, frames/, checkpoints/ "
+                  "(docs/OUTPUTS.md). Refused if it exists and is not empty, unless --force. Required unless --resume")
       ->type_name("DIR");
-  cmd->add_option("--until", args->until, "End at this simulated time instead of the scene's time.end (s)")
+  cmd->add_option("--resume", args->resume,
+                  "Continue the run in DIR from its checkpoint (DIR/checkpoints/checkpoint.bin), bit-identically to "
+                  "a run that was never stopped; series.csv is continued from the checkpoint's row. A corrupt or "
+                  "truncated checkpoint, or a scene.toml that no longer matches it, is refused (exit 2)")
+      ->type_name("DIR");
+  cmd->add_option("--until", args->until,
+                  "End at this simulated time instead of the scene's time.end (s); with --resume, extends the run")
       ->type_name("SECONDS")
       ->each([args](const std::string &) { args->has_until = true; });
   cmd->add_option("--set", args->sets,
@@ -125,12 +257,16 @@ void addRunCommand(CLI::App &app) {
   cmd->footer(
       "Every input is validated before DIR is created: a bad scene, packing file or grain gives one error line "
       "and exit code 2, and nothing is written.\n"
-      "Progress on stderr every output.progress_interval wall seconds; a summary at the end.\n"
-      "Exit codes: 0 done, 1 runtime failure, 2 bad input, 3 stopped by contacts.stop_on_cap or gas.stop_on_failure.\n"
+      "Progress on stderr every output.progress_interval wall seconds; a summary at the end, with the final state hash.\n"
+      "A checkpoint goes to DIR/checkpoints/ every output.checkpoint_interval wall seconds and at the end. SIGINT "
+      "(Ctrl-C) or SIGTERM stops after the current step with outputs and a checkpoint written; a second one kills.\n"
+      "Exit codes: 0 done, 1 runtime failure, 2 bad input (or a checkpoint that cannot be resumed), 3 stopped by "
+      "contacts.stop_on_cap or gas.stop_on_failure, 130 stopped by SIGINT, 143 stopped by SIGTERM.\n"
       "Examples:\n"
       "  gasgrain run --out runs/default\n"
       "  gasgrain run dry-small --out runs/tiny --until 0.01 --set grains.count=200 --threads 2\n"
-      "  gasgrain run my_scene.toml --out runs/mine --force");
+      "  gasgrain run my_scene.toml --out runs/mine --force\n"
+      "  gasgrain run --resume runs/mine --until 0.5");
   cmd->callback([args] {
     const int rc = runCommand(*args);
     if (rc != 0) throw CLI::RuntimeError(rc);
