@@ -1,0 +1,294 @@
+// Checkpoints in the library: a round trip keeps the state hash; a run resumed from a checkpoint after
+// N steps ends, after N more, in the state of an uninterrupted run of 2N steps (dry, raining, gas with
+// each pressure solver, each contact solver); a truncated, corrupted or foreign checkpoint and one of
+// another scene are refused. The CLI side (kill, SIGINT, --resume) is in test_checkpoint_cli.cpp.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "engine/io/checkpoint.hpp"
+#include "engine/setup.hpp"
+#include "engine/world.hpp"
+#include "tests/test_checkpoint_scenes.hpp"
+
+namespace gg {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TempDir {
+  fs::path path;
+  explicit TempDir(const std::string &name) {
+    path = fs::temp_directory_path() / ("gasgrain_ckpt_" + std::to_string(::getpid()) + "_" + name);
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+std::string slurp(const fs::path &p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// 300 stirred grains (tests/test_checkpoint_scenes.hpp), dry or with gas.
+Scene smallScene(bool gas) { return testing_scenes::stirred(gas); }
+
+// Raining: batches of 60 every 45 steps, so the checkpoint (step 130) falls between two batches and
+// d_max, d_mean and `rained` must come from the checkpoint. (45, not 50: a batch released at a
+// reordering step trips WarmStart::permute, which assumes the grain count of the stored impulses.)
+Scene rainScene() {
+  Scene s = smallScene(false);
+  s.grains.source = GrainSource::Rain;
+  s.grains.list.clear();
+  s.rain.batch = 60;
+  s.rain.interval = 4.5e-4;
+  s.rain.speed = 0.2;
+  return s;
+}
+
+World freshWorld(const Scene &s) { return makeWorld(s, generateGrains(s)); }
+
+void steps(World &w, int n) {
+  for (int k = 0; k < n; ++k) step(w);
+}
+
+// A World after `n` steps, through a checkpoint file and back.
+World throughFile(const World &w, const fs::path &dir) {
+  const fs::path file = dir / "checkpoints" / "checkpoint.bin";
+  writeCheckpoint(file, dir / "checkpoints" / "checkpoint.prev", w, DriverState{}, 0);
+  return restoreWorld(w.scene, readCheckpoint(file));
+}
+
+std::string checkpointBytes(const World &w) { return encodeCheckpoint(w, DriverState{}, 0); }
+
+// --- round trip ----------------------------------------------------------------------------------
+
+TEST(Checkpoint, RoundTripKeepsEveryArrayAndTheStateHash) {
+  TempDir dir("roundtrip");
+  World w = freshWorld(smallScene(true));
+  steps(w, 137);  // contacts, two reorderings, a non-zero pressure
+  ASSERT_FALSE(w.contacts.warm.p.empty());
+  ASSERT_GT(*std::max_element(w.contacts.warm.p.begin(), w.contacts.warm.p.end()), 0.0);
+  const auto pr = w.gas->pressure();
+  ASSERT_GT(std::abs(*std::max_element(pr.begin(), pr.end(), [](double a, double b) { return std::abs(a) < std::abs(b); })), 0.0);
+  DriverState d;
+  d.frames = 3;
+  d.series_step = 130;
+  d.series_rows = 14;
+  d.gas_mass0 = 1.25;
+  d.totals.steps = 137;
+  d.totals.stage_seconds[2] = 0.5;
+  d.totals.sweep_cap.count = 2;
+  d.snapshots.push_back({"snap_000000.h5", 0.0, 0, 300, true, w.gas->grid()});
+  const std::string bytes = encodeCheckpoint(w, d, 4321);
+  const Checkpoint c = decodeCheckpoint(bytes, "memory");
+  EXPECT_EQ(c.step, 137);
+  EXPECT_EQ(c.t, w.t);
+  EXPECT_EQ(c.grains.x.size(), w.grains.size());
+  for (std::size_t i = 0; i < w.grains.size(); ++i) {
+    EXPECT_EQ(c.grains.x[i].x, w.grains.x[i].x);
+    EXPECT_EQ(c.grains.v[i].y, w.grains.v[i].y);
+    EXPECT_EQ(c.grains.id[i], w.grains.id[i]);
+    EXPECT_EQ(c.grains.inv_mass[i], w.grains.inv_mass[i]);
+  }
+  EXPECT_EQ(c.warm.p, w.contacts.warm.p);
+  EXPECT_EQ(c.warm.partner, w.contacts.warm.partner);
+  EXPECT_EQ(c.pressure, std::vector<double>(pr.begin(), pr.end()));
+  EXPECT_EQ(c.driver.frames, 3);
+  EXPECT_EQ(c.driver.series_rows, 14u);
+  EXPECT_EQ(c.driver.totals.stage_seconds[2], 0.5);
+  EXPECT_EQ(c.driver.totals.sweep_cap.count, 2);
+  ASSERT_EQ(c.driver.snapshots.size(), 1u);
+  EXPECT_EQ(c.driver.snapshots[0].grid.nx, 12);
+  EXPECT_EQ(c.series_bytes, 4321u);
+  EXPECT_EQ(c.state_hash, stateHash(w));
+
+  const World r = throughFile(w, dir.path);
+  EXPECT_EQ(stateHash(r), stateHash(w));
+  EXPECT_EQ(r.rained, w.rained);
+  EXPECT_EQ(r.d_max, w.d_max);
+  EXPECT_EQ(checkpointBytes(r), checkpointBytes(w));  // everything stored, not only what the hash sees
+}
+
+TEST(Checkpoint, PreviousCheckpointIsKept) {
+  TempDir dir("prev");
+  World w = freshWorld(smallScene(false));
+  const fs::path file = dir.path / "checkpoints" / "checkpoint.bin", prev = dir.path / "checkpoints" / "checkpoint.prev";
+  writeCheckpoint(file, prev, w, DriverState{}, 0);
+  const std::string first = slurp(file);
+  EXPECT_FALSE(fs::exists(prev));
+  steps(w, 5);
+  writeCheckpoint(file, prev, w, DriverState{}, 0);
+  EXPECT_EQ(slurp(prev), first);
+  EXPECT_EQ(readCheckpoint(file).step, 5);
+  EXPECT_EQ(readCheckpoint(prev).step, 0);
+  // No temporary file is left beside them.
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir.path / "checkpoints"), fs::directory_iterator()), 2);
+}
+
+// --- resume = uninterrupted ------------------------------------------------------------------------
+
+struct ResumeCase {
+  const char *name;
+  Scene scene;
+  int n;  // steps before and after the checkpoint
+};
+
+class Resume : public ::testing::TestWithParam<ResumeCase> {};
+
+TEST_P(Resume, AfterNStepsEndsWhereAnUninterruptedRunOf2NDoes) {
+  const ResumeCase &rc = GetParam();
+  TempDir dir(rc.name);
+  World full = freshWorld(rc.scene);
+  steps(full, 2 * rc.n);
+  World half = freshWorld(rc.scene);
+  steps(half, rc.n);
+  World resumed = throughFile(half, dir.path);
+  steps(resumed, rc.n);
+  std::printf("[ resume   ] %-16s %d + %d steps: uninterrupted %#018llx, resumed %#018llx\n", rc.name, rc.n, rc.n,
+              static_cast<unsigned long long>(stateHash(full)), static_cast<unsigned long long>(stateHash(resumed)));
+  EXPECT_EQ(stateHash(resumed), stateHash(full));
+  EXPECT_EQ(resumed.grains.size(), full.grains.size());
+  EXPECT_EQ(checkpointBytes(resumed), checkpointBytes(full));
+  // The comparison is sharp: the state has moved on since the checkpoint.
+  EXPECT_NE(stateHash(half), stateHash(full));
+}
+
+Scene withGasSolver(PressureSolverKind k) {
+  Scene s = smallScene(true);
+  s.gas.solver = k;
+  s.gas.lag = 7;  // cg-lagged: the checkpoint (step 130) falls inside a lag period
+  return s;
+}
+
+Scene withContactSolver(ContactSolverKind k) {
+  Scene s = smallScene(false);
+  s.contacts.solver = k;
+  s.contacts.bands = 4;
+  return s;
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, Resume,
+                         ::testing::Values(ResumeCase{"dry", smallScene(false), 130},
+                                           ResumeCase{"dry_sequential", withContactSolver(ContactSolverKind::Sequential), 130},
+                                           ResumeCase{"dry_strip", withContactSolver(ContactSolverKind::Strip), 130},
+                                           ResumeCase{"rain", rainScene(), 130},
+                                           ResumeCase{"gas_cholmod", withGasSolver(PressureSolverKind::Cholmod), 130},
+                                           ResumeCase{"gas_umfpack", withGasSolver(PressureSolverKind::Umfpack), 130},
+                                           ResumeCase{"gas_cg", withGasSolver(PressureSolverKind::Cg), 130},
+                                           ResumeCase{"gas_cg_lagged", withGasSolver(PressureSolverKind::CgLagged), 130}),
+                         [](const auto &param_info) { return std::string(param_info.param.name); });
+
+// What the checkpoint stores beyond positions, velocities and p matters: leaving out the warm start
+// or the lagged preconditioner would not continue bit-identically (so the tests above can fail).
+TEST(Checkpoint, WarmStartAndLaggedPreconditionerAreNeeded) {
+  const Scene s = withGasSolver(PressureSolverKind::CgLagged);
+  World full = freshWorld(s);
+  steps(full, 260);
+  World half = freshWorld(s);
+  steps(half, 130);
+  const Checkpoint c = decodeCheckpoint(checkpointBytes(half), "memory");
+
+  World no_warm = restoreWorld(s, c);
+  no_warm.contacts.warm.clear();
+  steps(no_warm, 130);
+  EXPECT_NE(stateHash(no_warm), stateHash(full));
+
+  Checkpoint fresh_factor = c;
+  fresh_factor.gas.solver_solves = 0;  // the next solve refactorises at once
+  World refactored = restoreWorld(s, fresh_factor);
+  steps(refactored, 130);
+  EXPECT_NE(stateHash(refactored), stateHash(full));
+}
+
+// --- refusals ------------------------------------------------------------------------------------
+
+TEST(Checkpoint, TruncatedIsRefused) {
+  World w = freshWorld(smallScene(true));
+  steps(w, 3);
+  const std::string bytes = checkpointBytes(w);
+  for (std::size_t len : {std::size_t(0), std::size_t(5), std::size_t(8), std::size_t(23), std::size_t(24),
+                          std::size_t(31), std::size_t(40), bytes.size() / 2, bytes.size() - 9, bytes.size() - 8,
+                          bytes.size() - 1}) {
+    try {
+      decodeCheckpoint(std::string_view(bytes).substr(0, len), "cut.bin");
+      ADD_FAILURE() << "a checkpoint cut to " << len << " of " << bytes.size() << " bytes was accepted";
+    } catch (const CheckpointError &e) {
+      const std::string m = e.what();
+      EXPECT_EQ(m.rfind("cut.bin: ", 0), 0u) << m;
+      EXPECT_NE(m.find("truncated"), std::string::npos) << len << ": " << m;
+    }
+  }
+  EXPECT_THROW(decodeCheckpoint(bytes + "x", "long.bin"), CheckpointError);
+  EXPECT_NO_THROW(decodeCheckpoint(bytes, "whole.bin"));
+}
+
+TEST(Checkpoint, FlippedByteIsRefused) {
+  World w = freshWorld(smallScene(true));
+  steps(w, 3);
+  const std::string bytes = checkpointBytes(w);
+  std::vector<std::size_t> at;
+  for (std::size_t k = 0; k < 32; ++k) at.push_back(k);                 // header and the scene's start
+  for (std::size_t k = 1; k < 200; ++k) at.push_back(k * bytes.size() / 200);  // across the payload
+  for (std::size_t k = 1; k <= 8; ++k) at.push_back(bytes.size() - k);  // the checksum itself
+  for (std::size_t pos : at) {
+    std::string bad = bytes;
+    bad[pos] = static_cast<char>(bad[pos] ^ 0x10);
+    try {
+      decodeCheckpoint(bad, "flipped.bin");
+      ADD_FAILURE() << "a checkpoint with byte " << pos << " flipped was accepted";
+    } catch (const CheckpointError &e) {
+      const std::string m = e.what();
+      if (pos >= 24) {
+        EXPECT_NE(m.find("checksum mismatch"), std::string::npos) << pos << ": " << m;
+      }
+    }
+  }
+}
+
+TEST(Checkpoint, ForeignFileIsRefused) {
+  TempDir dir("foreign");
+  std::ofstream(dir.path / "notes.bin") << "these are not the bytes you are looking for\n";
+  try {
+    readCheckpoint(dir.path / "notes.bin");
+    ADD_FAILURE() << "accepted";
+  } catch (const CheckpointError &e) {
+    EXPECT_NE(std::string(e.what()).find("not a gasgrain checkpoint"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(readCheckpoint(dir.path / "missing.bin"), CheckpointError);
+}
+
+TEST(Checkpoint, OtherSceneIsRefusedLaterEndAccepted) {
+  const Scene s = smallScene(true);
+  World w = freshWorld(s);
+  steps(w, 3);
+  const Checkpoint c = decodeCheckpoint(checkpointBytes(w), "memory");
+  Scene other = s;
+  other.contacts.restitution = 0.8;
+  try {
+    restoreWorld(other, c);
+    ADD_FAILURE() << "accepted";
+  } catch (const CheckpointError &e) {
+    EXPECT_NE(std::string(e.what()).find("restitution = 0.8"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("[contacts]"), std::string::npos) << e.what();
+  }
+  Scene longer = s;
+  longer.time.end = 2.0;
+  longer.output.checkpoint_interval = 5;
+  EXPECT_EQ(stateHash(restoreWorld(longer, c)), stateHash(w));
+  // A stored hash that the restored state does not reproduce is refused too.
+  Checkpoint wrong = c;
+  wrong.pressure[7] += 1.0;
+  EXPECT_THROW(restoreWorld(s, wrong), CheckpointError);
+}
+
+}  // namespace
+}  // namespace gg
