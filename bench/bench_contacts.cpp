@@ -210,6 +210,7 @@ void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers) {
   setCommonCounters(state, *f);
   const double updates = static_cast<double>(state.iterations()) * static_cast<double>(rows.size());
   state.counters["workers"] = workers;
+  state.counters["omega"] = omega;
   state.counters["ns_per_update"] = 1e9 * sw.total / updates;
   state.counters["ns_per_update_core"] = 1e9 * sw.total * workers / updates;
   if (kind == SolverKind::Coloured) {
@@ -256,6 +257,7 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   state.counters["converged"] = converged ? 1 : 0;
   state.counters["residual"] = st.residual;
   state.counters["tolerance"] = f->solve.tolerance;
+  state.counters["omega"] = f->solve.relaxation;
   state.counters["ns_per_update"] = sweeps > 0 ? 1e9 * sw.total / (sweeps * static_cast<double>(rows.size())) : 0.0;
 }
 

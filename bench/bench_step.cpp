@@ -14,8 +14,10 @@
 // State: per size, once per process, the World is built and run from t = 0 for
 // GASGRAIN_BENCH_WARMUP_STEPS steps (default 1000 = 10 ms at h = 1e-5 s; minutes at 160k and 640k),
 // and that state is saved in the fixture. Each benchmark run restores it (grains, t, step, warm start,
-// pressure), runs kUntimedSteps untimed steps, then times single steps. Counters: per-stage ms per step
-// from World::profile (detect_ms, colour_ms, contact_solve_ms, smooth_ms, pressure_ms, ...), sweeps per
+// pressure and the gas phase's restart state, as a checkpoint does: bit-identical), runs kUntimedSteps
+// untimed steps, then times a fixed number of single steps (SizeSpec::steps, the benchmark's
+// iterations), the same steps at 1 and 2 workers. Counters: per-stage ms per step from
+// World::profile (detect_ms, colour_ms, contact_solve_ms, smooth_ms, pressure_ms, ...), sweeps per
 // step, pressure iterations, rows, ns_per_grain (step time / grains) and the simulated time t_ms.
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
@@ -46,14 +48,16 @@ struct SizeSpec {
   const char *scene;    // built-in scene
   std::vector<std::string> overrides;
   int tiles;            // tiles x tiles copies of the packing
+  int steps;            // timed steps per repetition: fixed, so that every repetition and both worker
+                        // counts time the very same steps from the very same state
 };
 
 const std::vector<SizeSpec> &sizes() {
   static const std::vector<SizeSpec> s = {
-      {"10k", "pack-small", "flip-small", {}, 1},
-      {"40k", "pack-small", "flip-small", {"cell.width=0.028", "cell.height=0.034", "gas.nodes_across=80"}, 2},
-      {"160k", "pack-paper", "flip", {}, 1},
-      {"640k", "pack-paper", "flip", {"cell.width=0.112", "cell.height=0.136", "gas.nodes_across=320"}, 2},
+      {"10k", "pack-small", "flip-small", {}, 1, 20},
+      {"40k", "pack-small", "flip-small", {"cell.width=0.028", "cell.height=0.034", "gas.nodes_across=80"}, 2, 10},
+      {"160k", "pack-paper", "flip", {}, 1, 5},
+      {"640k", "pack-paper", "flip", {"cell.width=0.112", "cell.height=0.136", "gas.nodes_across=320"}, 2, 3},
   };
   return s;
 }
@@ -89,6 +93,7 @@ struct StepFixture {
   int64_t step = 0;
   WarmStart warm;
   std::vector<double> pressure;
+  GasRestartState gas;  // besides p: what a checkpoint keeps (cg-lagged's cadence, d in kappa, ...)
   int warmup_steps = 0;
   double warmup_seconds = 0;  // wall (s)
 
@@ -98,6 +103,7 @@ struct StepFixture {
     step = world.step;
     warm = world.contacts.warm;
     pressure.assign(world.gas->pressure().begin(), world.gas->pressure().end());
+    gas = world.gas->restartState();
   }
   void restore() {
     world.grains = grains;
@@ -105,6 +111,7 @@ struct StepFixture {
     world.step = step;
     world.contacts.warm = warm;
     std::copy(pressure.begin(), pressure.end(), world.gas->pressureMutable().begin());
+    world.gas->restore(gas, world.grains);
   }
 };
 
@@ -198,6 +205,7 @@ const bool registered = [] {
     for (int w : {1, 2})
       benchmark::RegisterBenchmark(fmt::format("BM_Step/{}/{}", s.name, w).c_str(), BM_Step, &s, w)
           ->UseManualTime()->MeasureProcessCPUTime()
+          ->Iterations(s.steps)
           ->Unit(benchmark::kMillisecond);
   return true;
 }();
