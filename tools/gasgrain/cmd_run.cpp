@@ -136,7 +136,7 @@ int resumeCommand(const RunArgs &a, std::size_t workers) {
     }
     if (std::llround(scene.time.end / scene.time.h) < c.step)
       throw SceneError(a.has_until ? "--until" : "time.end", fmt::format("{}", scene.time.end),
-                       fmt::format("the checkpoint is at t = {} s (step {}): the end time may not lie before it", c.t, c.step));
+                       fmt::format("the checkpoint is at t = {:.9g} s (step {}): the end time may not lie before it", c.t, c.step));
     world.emplace(restoreWorld(scene, c));
     checkRunOutputs(dir, c);
     resume.state = std::move(c.driver);
@@ -156,7 +156,7 @@ int resumeCommand(const RunArgs &a, std::size_t workers) {
     RunDriver driver(std::move(*world), dir, runOptions(a), std::move(resume));
     const World &w = driver.world();
     if (!a.quiet)
-      std::cerr << fmt::format("gasgrain: resuming '{}' at t = {} s (step {}): {} grains, {}; to t = {} s ({} steps) "
+      std::cerr << fmt::format("gasgrain: resuming '{}' at t = {:.9g} s (step {}): {} grains, {}; to t = {} s ({} steps) "
                                "on {} TBB workers\n",
                                w.scene.name, w.t, w.step, w.grains.size(), w.gas ? "gas on" : "dry", w.scene.time.end,
                                std::max<int64_t>(0, driver.plan().end_step - w.step), workers)
