@@ -175,17 +175,21 @@ void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supe
   state.counters["unknowns"] = static_cast<double>(gas.grid().nx) * gas.grid().ny;
 }
 
-// cg-lagged: lag 10 is the scene default; 25 and 50 show the refresh cadence as a cost knob.
-#define GAS_PRESSURE_BENCH(name, kind, supernodal, lag)                                               \
-  BENCHMARK_CAPTURE(BM_PressureStep, name, kind, supernodal, lag)->Arg(160)->Arg(320)->Arg(640)->ArgName("nx") \
+// All solvers on the three grids; cg-lagged's refresh cadence (lag 10 = scene default, 25, 50) as a
+// cost knob on the two smaller grids only (at 640 a stale factor needs tens of iterations: lag 50
+// alone takes minutes there).
+#define GAS_PRESSURE_BENCH(name, kind, supernodal, lag, grids)                                        \
+  BENCHMARK_CAPTURE(BM_PressureStep, name, kind, supernodal, lag)->ArgsProduct({grids})->ArgName("nx") \
       ->UseManualTime()->Unit(benchmark::kMillisecond)
+#define GAS_ALL_GRIDS {160, 320, 640}
+#define GAS_SMALL_GRIDS {160, 320}
 
-GAS_PRESSURE_BENCH(cholmod, PressureSolverKind::Cholmod, false, 10);
-GAS_PRESSURE_BENCH(cholmod_supernodal, PressureSolverKind::Cholmod, true, 10);
-GAS_PRESSURE_BENCH(umfpack, PressureSolverKind::Umfpack, false, 10);
-GAS_PRESSURE_BENCH(cg, PressureSolverKind::Cg, false, 10);
-GAS_PRESSURE_BENCH(cg_lagged, PressureSolverKind::CgLagged, false, 10);
-GAS_PRESSURE_BENCH(cg_lagged_25, PressureSolverKind::CgLagged, false, 25);
-GAS_PRESSURE_BENCH(cg_lagged_50, PressureSolverKind::CgLagged, false, 50);
+GAS_PRESSURE_BENCH(cholmod, PressureSolverKind::Cholmod, false, 10, GAS_ALL_GRIDS);
+GAS_PRESSURE_BENCH(cholmod_supernodal, PressureSolverKind::Cholmod, true, 10, GAS_ALL_GRIDS);
+GAS_PRESSURE_BENCH(umfpack, PressureSolverKind::Umfpack, false, 10, GAS_ALL_GRIDS);
+GAS_PRESSURE_BENCH(cg, PressureSolverKind::Cg, false, 10, GAS_ALL_GRIDS);
+GAS_PRESSURE_BENCH(cg_lagged, PressureSolverKind::CgLagged, false, 10, GAS_ALL_GRIDS);
+GAS_PRESSURE_BENCH(cg_lagged_25, PressureSolverKind::CgLagged, false, 25, GAS_SMALL_GRIDS);
+GAS_PRESSURE_BENCH(cg_lagged_50, PressureSolverKind::CgLagged, false, 50, GAS_SMALL_GRIDS);
 
 }  // namespace
