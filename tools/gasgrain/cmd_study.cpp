@@ -229,7 +229,14 @@ int studyCommand(StudyArgs a) {
 
   // 2. The study directory: new, or (--resume) one of the same study.
   const bool exists = fs::exists(dir) && !(fs::is_directory(dir) && fs::is_empty(dir));
-  if (exists) {
+  // A directory without study.json that holds only member directories of this study (a run copied in
+  // from another study, e.g. the main run as interface C) is taken as this study with --resume.
+  bool members_only = exists && old.isNull() && fs::is_directory(dir);
+  if (members_only)
+    for (const auto &e : fs::directory_iterator(dir))
+      members_only = members_only && e.is_directory() &&
+                     std::any_of(runs.begin(), runs.end(), [&](const StudyMember *m) { return m->dir == e.path().filename(); });
+  if (exists && !members_only) {
     if (old.isNull()) {
       std::cerr << fmt::format("gasgrain study: error: {} exists and holds no {}: not a study directory; give another --out\n",
                                dir.string(), kStudyFile);
@@ -248,7 +255,11 @@ int studyCommand(StudyArgs a) {
                                dir.string());
       return 2;
     }
-  } else if (a.resume && !a.dry_run) {
+  } else if (members_only && !a.resume && !a.dry_run) {
+    std::cerr << fmt::format("gasgrain study: error: {} holds runs of this study already: add --resume to use them\n",
+                             dir.string());
+    return 2;
+  } else if (!exists && a.resume && !a.dry_run) {
     std::cerr << fmt::format("gasgrain study: error: --resume: {} holds no study to continue\n", dir.string());
     return 2;
   }

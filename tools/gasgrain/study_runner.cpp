@@ -1,6 +1,7 @@
 #include "tools/gasgrain/study_runner.hpp"
 
 #include <fmt/format.h>
+#include <sys/resource.h>
 #include <tbb/global_control.h>
 
 #include <cmath>
@@ -21,6 +22,15 @@ namespace gg::study {
 namespace fs = std::filesystem;
 
 namespace {
+
+// CPU seconds of this process so far, user + system, all threads: on a shared machine a steadier
+// measure of cost than wall time.
+double processCpuSeconds() {
+  rusage u{};
+  ::getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
 
 std::string slurp(const fs::path &p) {
   std::ifstream in(p, std::ios::binary);
@@ -119,6 +129,7 @@ MemberRunResult runMember(const fs::path &dir, const Scene &scene, const MemberS
   double sweeps_sum = 0, iters_sum = 0;
   int sweeps_max = 0, iters_max = 0;
   int64_t counted = 0, segments = 1;
+  double cpu_before = 0;  // CPU seconds of the earlier segments
   if (status.state == MemberState::Partial) {
     Checkpoint c = readCheckpoint(checkpointFile(dir));
     World w = restoreWorld(scene, c);
@@ -131,6 +142,8 @@ MemberRunResult runMember(const fs::path &dir, const Scene &scene, const MemberS
       sweeps_max = static_cast<int>(prev.numberAt("sweeps_max"));
       iters_max = static_cast<int>(prev.numberAt("pressure_iters_max"));
       segments = static_cast<int64_t>(prev.numberAt("segments")) + 1;
+      cpu_before = prev.numberAt("cpu_s");
+      if (!std::isfinite(cpu_before)) cpu_before = 0;
       if (!std::isfinite(sweeps_sum) || !std::isfinite(iters_sum) || counted < 0) {
         counted = 0, sweeps_sum = iters_sum = 0, sweeps_max = iters_max = 0, segments = 2;
       }
@@ -147,9 +160,14 @@ MemberRunResult runMember(const fs::path &dir, const Scene &scene, const MemberS
     Grains grains = initialGrains(scene, opt.log);
     World w = makeWorld(scene, std::move(grains));
     prepareRunDirectory(dir, force);
+    if (force) {  // what the study wrote beside the earlier run's outputs
+      fs::remove(dir / kRunSummaryFile);
+      fs::remove_all(dir / "analysis");
+    }
     driver.emplace(std::move(w), dir, ro);
   }
 
+  const double cpu0 = processCpuSeconds();
   driver->start();
   while (true) {
     const int64_t before = driver->world().step;
@@ -165,6 +183,7 @@ MemberRunResult runMember(const fs::path &dir, const Scene &scene, const MemberS
     if (!more) break;
   }
   const RunSummary s = driver->finish();
+  const double cpu_s = cpu_before + processCpuSeconds() - cpu0;
   const World &w = driver->world();
 
   Json stages = Json::object();
@@ -188,6 +207,7 @@ MemberRunResult runMember(const fs::path &dir, const Scene &scene, const MemberS
   j.set("final_step", static_cast<double>(s.final_step));
   j.set("final_t_s", s.final_t);
   j.set("wall_s", s.wall_seconds);
+  j.set("cpu_s", cpu_s);
   j.set("step_s", step_s);
   j.set("step_ms_mean", s.steps > 0 ? 1e3 * step_s / static_cast<double>(s.steps) : std::nan(""));
   j.set("stage_s", std::move(stages));

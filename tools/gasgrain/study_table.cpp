@@ -67,13 +67,15 @@ RunData loadRun(const StudyPlan &plan, const StudyMember &m, const fs::path &dir
   return r;
 }
 
+// Overlaps are compared in units of the mean diameter: a converged reference has almost none, so a
+// difference relative to its own largest overlap would say nothing.
 SeriesDiff diffColumn(const RunData &a, const RunData &ref, const std::string &col, bool moments = false) {
   const auto &ca = moments ? a.moments : a.series;
   const auto &cr = moments ? ref.moments : ref.series;
   if (!ca || !cr) return {};
   const auto *ta = ca->column("t"), *xa = ca->column(col), *tr = cr->column("t"), *xr = cr->column(col);
   if (!ta || !xa || !tr || !xr) return {};
-  return seriesDiff(*ta, *xa, *tr, *xr);
+  return seriesDiff(*ta, *xa, *tr, *xr, col == "max_overlap" ? ref.d_mean : 0.0);
 }
 
 double peakOverlapPct(const RunData &r) {
@@ -148,7 +150,7 @@ CsvColumns readCsvColumns(const fs::path &path) {
 }
 
 SeriesDiff seriesDiff(const std::vector<double> &t, const std::vector<double> &x, const std::vector<double> &t_ref,
-                      const std::vector<double> &x_ref) {
+                      const std::vector<double> &x_ref, double scale_in) {
   SeriesDiff d;
   double scale = 0, max_abs = 0, end_abs = kNaN;
   std::size_t j = 0;
@@ -164,7 +166,7 @@ SeriesDiff seriesDiff(const std::vector<double> &t, const std::vector<double> &x
     ++d.common;
   }
   if (d.common == 0) return d;
-  const double s = scale > 0 ? scale : 1.0;
+  const double s = scale_in > 0 ? scale_in : scale > 0 ? scale : 1.0;
   d.max = max_abs / s;
   d.end = end_abs / s;
   return d;
@@ -183,6 +185,7 @@ TableFiles writeStudyTable(const StudyPlan &plan, const fs::path &study_dir) {
   tab.col("threads", "-", "TBB workers of the run", plan.kind == StudyKind::Solvers);
   tab.col("steps", "-", "steps taken", false);
   tab.col("wall_s", "s", "wall time of the run, outputs included (resumed segments added)");
+  tab.col("cpu_s", "s", "CPU time of the run, user + system over all threads (resumed segments added)", false);
   tab.col("step_ms", "ms", "mean time per step: the summed stage times (StepProfile) / steps");
   if (plan.kind == StudyKind::Physics) {
     tab.col("scene", "-", "built-in scene");
@@ -209,10 +212,12 @@ TableFiles writeStudyTable(const StudyPlan &plan, const fs::path &study_dir) {
     tab.col("pressure_iters_max", "-", "largest of one step", false);
     tab.col("sweep_cap_hits", "-", "steps whose contact solve hit contacts.max_sweeps", false);
     tab.col("pressure_failures", "-", "failed pressure solves", false);
-    for (const char *o : {"p_bottom", "mean_vy", "max_overlap"}) {
+    for (const char *o : {"p_bottom", "mean_vy"}) {
       tab.col(fmt::format("d_{}_end", o), "-", fmt::format("|{0} - {0}_ref| / max|{0}_ref| at the end", o), false);
       tab.col(fmt::format("d_{}_max", o), "-", fmt::format("max over the series of |{0} - {0}_ref| / max|{0}_ref|", o));
     }
+    tab.col("d_max_overlap_end", "-", "|max_overlap - max_overlap_ref| / mean diameter at the end", false);
+    tab.col("d_max_overlap_max", "-", "max over the series of |max_overlap - max_overlap_ref| / mean diameter");
     tab.col("peak_overlap_pct_d", "%", "largest max_overlap of the series, in % of the mean diameter");
     tab.col("reference", "-", "run the differences are from", false);
   } else {
@@ -223,7 +228,7 @@ TableFiles writeStudyTable(const StudyPlan &plan, const fs::path &study_dir) {
     tab.col("err_p_bottom", "-", "max over t of |p_bottom - ref| / max|ref| (series.csv)");
     tab.col("err_mean_vy", "-", "max over t of |mean_vy - ref| / max|ref| (series.csv)");
     tab.col("err_mean_k", "-", "max over snapshots of |<k> - ref| / max|ref| (analysis spectrum_moments.csv)");
-    tab.col("err_max_overlap", "-", "max over t of |max_overlap - ref| / max|ref| (series.csv)");
+    tab.col("err_max_overlap", "-", "max over t of |max_overlap - ref| / mean diameter (series.csv)");
     tab.col("err_p_bottom_end", "-", "the same at the end time", false);
     tab.col("err_mean_vy_end", "-", "the same at the end time", false);
     tab.col("err_mean_k_end", "-", "the same at the last snapshot", false);
@@ -238,7 +243,7 @@ TableFiles writeStudyTable(const StudyPlan &plan, const fs::path &study_dir) {
     const Json &s = r.summary;
     std::vector<Cell> row = {text(m.group), text(m.label), text(m.dir), text(r.status),
                              num(s.numberAt("threads")), num(s.numberAt("steps")), num(s.numberAt("wall_s")),
-                             num(s.numberAt("step_ms_mean"))};
+                             num(s.numberAt("cpu_s")), num(s.numberAt("step_ms_mean"))};
     std::string ref_dir = !m.ref_dir.empty() && runs.count(m.ref_dir) ? m.ref_dir : (plan_ref ? plan_ref->dir : "");
     const RunData *ref = ref_dir.empty() ? nullptr : &runs.at(ref_dir);
     if (ref && !ref->complete) ref = nullptr;  // an unfinished reference gives no differences

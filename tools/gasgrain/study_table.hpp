@@ -22,15 +22,15 @@ struct CsvColumns {
 CsvColumns readCsvColumns(const std::filesystem::path &path);
 
 // Difference of a series x(t) from a reference x_ref(t) over their common times (|t - t_ref| <= 1e-9 s),
-// relative to max |x_ref| over those times (absolute when that is 0): `max` along the series and `end`
-// at the last common time. NaN when there is no common time.
+// divided by `scale` when it is > 0, else by max |x_ref| over those times (absolute when that is 0):
+// `max` along the series and `end` at the last common time. NaN when there is no common time.
 struct SeriesDiff {
   double end = std::numeric_limits<double>::quiet_NaN();
   double max = std::numeric_limits<double>::quiet_NaN();
   int common = 0;  // common times compared
 };
 SeriesDiff seriesDiff(const std::vector<double> &t, const std::vector<double> &x, const std::vector<double> &t_ref,
-                      const std::vector<double> &x_ref);
+                      const std::vector<double> &x_ref, double scale = 0);
 
 struct TableFiles {
   std::filesystem::path csv, md;

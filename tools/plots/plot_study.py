@@ -82,7 +82,7 @@ def plot_solvers_cost(rows, out):
         xs = [finite_pos(r[col]) for r in rows]
         ax.plot([x for x in xs if x], [yi for yi, x in zip(y, xs) if x], mk, ms=4, ls="none", label=lab)
     ax.set_xscale("log")
-    ax.set_xlabel("largest relative difference from the reference")
+    ax.set_xlabel("largest difference from the reference\n(relative; max_overlap in units of d)")
     ax.set_title("(b) difference along the series", fontsize=8)
     ax.legend(fontsize=6)
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
@@ -130,7 +130,7 @@ def plot_accuracy(rows, group, out):
     fig, ax = plt.subplots(figsize=(5.0, 3.6))
     drew = False
     for col, mk, lab in (("err_p_bottom", "o-", "p_bottom(t)"), ("err_mean_vy", "s-", "mean_vy(t)"),
-                         ("err_mean_k", "^-", "<k>(t)"), ("err_max_overlap", "v-", "max overlap(t)")):
+                         ("err_mean_k", "^-", "<k>(t)"), ("err_max_overlap", "v-", "max overlap(t) / d")):
         pts = [(fnum(r["wall_s"]), finite_pos(r[col]), r["label"]) for r in sel]
         pts = [p for p in pts if np.isfinite(p[0]) and p[1]]
         pts.sort()
@@ -142,10 +142,15 @@ def plot_accuracy(rows, group, out):
                 ax.annotate(lab_, (x, e), fontsize=6, xytext=(3, 3), textcoords="offset points")
         drew = True
     refs = sorted(set(r["reference"] for r in sel))
+    for ref in refs:  # the reference's own cost, for scale
+        cost = [fnum(r["wall_s"]) for r in rows if r["dir"] == ref]
+        if cost and np.isfinite(cost[0]) and cost[0] > 0:
+            ax.axvline(cost[0], color="0.5", ls="--", lw=0.8)
+            ax.text(cost[0], 0.02, " %s" % ref, rotation=90, fontsize=6, color="0.4", transform=ax.get_xaxis_transform())
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("wall time of the run (s)")
-    ax.set_ylabel("largest relative error along the run")
+    ax.set_ylabel("largest error along the run\n(relative to the reference; overlap in units of d)")
     ax.set_title("%s (reference: %s)" % (group, ", ".join(refs)), fontsize=8)
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     if drew:
