@@ -36,10 +36,11 @@ void WarmStart::permute(std::span<const uint32_t> order) {
   const std::size_t n = order.size();
   std::vector<int32_t> new_of_old(n);
   for (std::size_t k = 0; k < n; ++k) new_of_old[order[k]] = static_cast<int32_t>(k);
-  // Re-key every stored pair by its new indices, keeping i < j for grain pairs.
+  // Re-key every stored pair by its new indices, keeping i < j for grain pairs. Grains added since
+  // the impulses were stored (raining) have none: only the stored range is walked.
   std::vector<ContactRow> rows;
   rows.reserve(partner.size());
-  for (std::size_t i = 0; i < n; ++i)
+  for (std::size_t i = 0; i + 1 < start.size(); ++i)
     for (uint32_t k = start[i]; k < start[i + 1]; ++k) {
       int32_t a = new_of_old[i], b = partner[k] >= 0 ? new_of_old[partner[k]] : partner[k];
       if (b >= 0 && b < a) std::swap(a, b);
