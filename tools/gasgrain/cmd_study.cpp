@@ -288,7 +288,7 @@ int studyCommand(StudyArgs a) {
       const int64_t left = st.state == MemberState::Complete ? 0 : steps - (st.state == MemberState::Partial ? st.step : 0);
       total_steps += left;
       std::string state = memberStateName(st.state);
-      if (st.state == MemberState::Partial) state += fmt::format(" (checkpoint at t = {} s)", st.t);
+      if (st.state == MemberState::Partial) state += fmt::format(" (checkpoint at t = {:.9g} s)", st.t);
       if (st.state == MemberState::Conflict || st.state == MemberState::Restart) state += ": " + st.detail;
       std::cout << fmt::format("  {:<28} {} {}  to t = {} s, h = {} s ({} steps), {} workers  [{}]\n", m.dir, m.scene,
                                setsText(plan, m), s.time.end, s.time.h, steps, memberThreads(plan, m), state);
@@ -334,7 +334,7 @@ int studyCommand(StudyArgs a) {
         std::cerr << fmt::format("{}: {} {}{} to t = {} s on {} workers{}\n", head,
                                  status[k].state == MemberState::Partial ? "continuing" : "running", m.scene,
                                  setsText(plan, m), scenes[k].time.end, memberThreads(plan, m),
-                                 status[k].state == MemberState::Partial ? fmt::format(" from t = {} s", status[k].t) : "")
+                                 status[k].state == MemberState::Partial ? fmt::format(" from t = {:.9g} s", status[k].t) : "")
                   << std::flush;
       try {
         MemberRunOptions ro;

@@ -74,7 +74,7 @@ void physics(Builder &b, const StudyOptions &o) {
     b.add("B", "interface", "B", s ? "flip-small-b" : "flip-b");
     b.add("C", "interface", "C", main);
   } else if (o.name == "restitution") {
-    p.summary = "restitution e = 1.0, 0.95, 0.8, 0.5, 0.2, 0.05 on the main run, to 0.25 s (Fig. 20)";
+    p.summary = "restitution e = 1.0, 0.95, 0.8, 0.5, 0.2, 0.05 on the main run (snapshots at 0.125 and 0.25 s: Fig. 20)";
     p.until = kRestitutionEnd;
     p.strip_times = {0.125, 0.25};
     for (const char *e : {"1.0", "0.95", "0.8", "0.5", "0.2", "0.05"}) {

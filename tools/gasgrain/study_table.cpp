@@ -283,8 +283,10 @@ TableFiles writeStudyTable(const StudyPlan &plan, const fs::path &study_dir) {
     tab.rows.push_back(std::move(row));
   }
 
+  const std::string ends = plan.until > 0 ? fmt::format("every run ends at t = {} s", plan.until)
+                                           : std::string("every run ends at its scene's time.end");
   // table.csv: comment lines, header, rows.
-  std::string csv = fmt::format("# gasgrain study {}{}: {}\n", plan.name, plan.small ? " --small" : "", plan.summary);
+  std::string csv = fmt::format("# gasgrain study {}{}: {}; {}\n", plan.name, plan.small ? " --small" : "", plan.summary, ends);
   csv += "# one row per member; rows with the same dir share one run. docs/STUDIES.md defines every column.\n";
   for (const Column &c : tab.cols) csv += fmt::format("# {}: {}, {}\n", c.name, c.unit, c.meaning);
   for (std::size_t c = 0; c < tab.cols.size(); ++c) csv += (c ? "," : "") + tab.cols[c].name;
@@ -295,7 +297,8 @@ TableFiles writeStudyTable(const StudyPlan &plan, const fs::path &study_dir) {
   }
 
   // table.md: the columns marked md.
-  std::string md = fmt::format("Study `{}`{}: {}.\n\n", plan.name, plan.small ? " (--small)" : "", plan.summary);
+  std::string md = fmt::format("Study `{}`{}: {}; {}, {} TBB workers unless a row says otherwise.\n\n", plan.name,
+                               plan.small ? " (--small)" : "", plan.summary, ends, plan.threads);
   std::string head = "|", rule = "|";
   for (const Column &c : tab.cols)
     if (c.md) {
