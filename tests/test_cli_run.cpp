@@ -132,16 +132,16 @@ TEST(Cli, ExistingDirectoryNeedsForce) {
   const fs::path run = tmp.path / "run";
   fs::create_directories(run);
   std::ofstream(run / "keep.txt") << "precious\n";
-  Result r = gasgrain("run --out " + q(run) + kTiny, tmp);
+  Result r = gasgrain("run dry-small --out " + q(run) + kTiny, tmp);
   EXPECT_EQ(r.rc, 2) << r.err;
   EXPECT_NE(r.err.find("--force"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(run / "series.csv"));
-  r = gasgrain("run --out " + q(run) + kTiny + " --force", tmp);  // not a run directory: still refused
+  r = gasgrain("run dry-small --out " + q(run) + kTiny + " --force", tmp);  // not a run directory: still refused
   EXPECT_EQ(r.rc, 2) << r.err;
   fs::remove(run / "keep.txt");
-  ASSERT_EQ(gasgrain("run --out " + q(run) + kTiny + " --quiet", tmp).rc, 0);
-  EXPECT_EQ(gasgrain("run --out " + q(run) + kTiny, tmp).rc, 2);  // a finished run is not overwritten
-  r = gasgrain("run --out " + q(run) + kTiny + " --force --quiet --set output.snapshot_interval=0", tmp);
+  ASSERT_EQ(gasgrain("run dry-small --out " + q(run) + kTiny + " --quiet", tmp).rc, 0);
+  EXPECT_EQ(gasgrain("run dry-small --out " + q(run) + kTiny, tmp).rc, 2);  // a finished run is not overwritten
+  r = gasgrain("run dry-small --out " + q(run) + kTiny + " --force --quiet --set output.snapshot_interval=0", tmp);
   EXPECT_EQ(r.rc, 0) << r.err;
   EXPECT_TRUE(r.err.empty()) << r.err;  // --quiet
   // --force replaced the earlier run's outputs: the snapshots of the first run are gone.
