@@ -7,12 +7,14 @@
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 #include <sched.h>
+#include <sys/stat.h>
 #include <tbb/version.h>
 
 #include <array>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -95,6 +97,17 @@ std::string command(const std::string &cmd) {
   return trim(out);
 }
 
+// When this binary was last written (UTC), from stat() of /proc/self/exe's target.
+std::string binaryMtime() {
+  struct stat st {};
+  if (stat("/proc/self/exe", &st) != 0) return {};
+  std::tm tm{};
+  gmtime_r(&st.st_mtime, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
 void addMachineContext() {
   using benchmark::AddCustomContext;
   AddCustomContext("cpu_model", cpuModel());
@@ -109,9 +122,12 @@ void addMachineContext() {
   AddCustomContext("build_macros", macroFlags());
   AddCustomContext("tbb", TBB_VERSION_STRING);
 #ifdef GASGRAIN_SOURCE_DIR
+  // The source tree's HEAD when the benchmarks ran (not necessarily what was built: the checkout may
+  // have moved on since the build); binary_mtime says when the binary was linked.
   AddCustomContext("git_commit",
                    command(fmt::format("git -C '{}' describe --always --dirty --abbrev=12 2>/dev/null", GASGRAIN_SOURCE_DIR)));
 #endif
+  AddCustomContext("binary_mtime", binaryMtime());
   AddCustomContext("loadavg_at_start", readFirstLine("/proc/loadavg"));
   for (const char *env : {"GASGRAIN_BENCH_PACKING", "GASGRAIN_BENCH_WARMUP_STEPS", "GASGRAIN_BENCH_SETTLE_STEPS",
                           "GASGRAIN_BENCH_SET", "GASGRAIN_BENCH_MACHINE"}) {
