@@ -9,6 +9,7 @@
 #include <tbb/global_control.h>
 
 #include <chrono>
+#include <ctime>
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
@@ -86,12 +87,22 @@ struct Workers {
 
 // Sums the wall time of timed regions; each region is also reported to the benchmark as the
 // iteration's manual time (benchmarks here use UseManualTime, so only these regions count).
+// `cpu` sums the process CPU time (all threads) of the same regions: on a shared, loaded machine the
+// wall time includes waiting for a core, the CPU time is the work (plus TBB's spinning at barriers).
 struct Stopwatch {
-  double total = 0;  // (s)
+  double total = 0;  // wall (s)
+  double cpu = 0;    // process CPU (s)
+  static double processCpu() {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  }
   template <class F> double time(benchmark::State &state, F &&f) {
+    const double c0 = processCpu();
     const auto t0 = std::chrono::steady_clock::now();
     f();
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    cpu += processCpu() - c0;
     state.SetIterationTime(dt);
     total += dt;
     return dt;

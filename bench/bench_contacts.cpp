@@ -17,7 +17,9 @@
 //
 // The worker count is set inside each benchmark with tbb::global_control, never with ->Threads().
 // All times are manual: only the timed region counts (state copies for the solve are outside it).
-// Counters: ns_per_update = time / row updates (wall), ns_per_update_core = that x workers.
+// Counters: ns_per_update = time / row updates (wall), ns_per_update_core = that x workers,
+// cpu_ns_per_update = process CPU time (all threads) / row updates: the per-core cost that a loaded
+// machine's waiting for a core does not inflate.
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 #include <tbb/blocked_range.h>
@@ -214,6 +216,7 @@ void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers) {
   state.counters["omega"] = omega;
   state.counters["ns_per_update"] = 1e9 * sw.total / updates;
   state.counters["ns_per_update_core"] = 1e9 * sw.total * workers / updates;
+  state.counters["cpu_ns_per_update"] = 1e9 * sw.cpu / updates;
   if (kind == SolverKind::Coloured) {
     state.counters["colours"] = f->colouring.parallelColours();
     state.counters["overflow_rows"] = f->colouring.overflowSize();
@@ -260,6 +263,7 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   state.counters["tolerance"] = f->solve.tolerance;
   state.counters["omega"] = f->solve.relaxation;
   state.counters["ns_per_update"] = sweeps > 0 ? 1e9 * sw.total / (sweeps * static_cast<double>(rows.size())) : 0.0;
+  state.counters["cpu_ns_per_update"] = sweeps > 0 ? 1e9 * sw.cpu / (sweeps * static_cast<double>(rows.size())) : 0.0;
 }
 
 // solveRow with the projection and |dP| written so that GCC emits maxsd/andpd instead of branches.
@@ -329,6 +333,7 @@ void BM_SweepFloor(benchmark::State &state, int workers) {
   state.counters["workers"] = workers;
   state.counters["ns_per_update"] = 1e9 * sw.total / updates;
   state.counters["ns_per_update_core"] = 1e9 * sw.total * workers / updates;
+  state.counters["cpu_ns_per_update"] = 1e9 * sw.cpu / updates;
 }
 
 const bool registered = [] {
