@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <cstdlib>
@@ -70,6 +71,57 @@ inline const Packing &storedPacking(const std::string &name) {
   std::cerr << fmt::format("gasgrain_bench: loaded {} ({} grains, {} contacts)\n", file.string(), p.grains.size(),
                            p.contacts.p.size());
   return cache.emplace(name, std::move(p)).first->second;
+}
+
+// n x n copies of a packing made in a cell of width W (meta.cell_width): copy (a, b) is shifted by
+// (a W, b top), top = the highest grain top of the packing. Copies side by side meet where the
+// packing met its side walls, and each row of copies rests on the free surface of the one below: no
+// overlaps by construction (gaps where the free surface is rough). Contacts are copied with the
+// grains (for warm starts; a copy's wall contacts that are no longer at a wall find no row).
+inline Packing tilePacking(const Packing &pk, int n) {
+  const Grains &g = pk.grains;
+  double top = 0;
+  for (std::size_t i = 0; i < g.size(); ++i) top = std::max(top, g.x[i].y + g.radius[i]);
+  Packing out;
+  out.meta = pk.meta;
+  out.meta.cell_width = n * pk.meta.cell_width;
+  out.meta.cell_height = n * pk.meta.cell_height;
+  out.grains.density = g.density;
+  const auto count = static_cast<int32_t>(g.size());
+  for (int b = 0; b < n; ++b)
+    for (int a = 0; a < n; ++a) {
+      const int32_t offset = (b * n + a) * count;
+      for (std::size_t i = 0; i < g.size(); ++i)
+        out.grains.add({g.x[i].x + a * pk.meta.cell_width, g.x[i].y + b * top}, g.radius[i]);
+      for (std::size_t k = 0; k < pk.contacts.p.size(); ++k) {
+        out.contacts.i.push_back(pk.contacts.i[k] + offset);
+        out.contacts.j.push_back(pk.contacts.j[k] >= 0 ? pk.contacts.j[k] + offset : pk.contacts.j[k]);
+        out.contacts.p.push_back(pk.contacts.p[k]);
+      }
+    }
+  out.meta.count = out.grains.size();
+  return out;
+}
+
+// A packing named as GASGRAIN_BENCH_PACKING names it: "pack-paper", "pack-small", or a tiling
+// "pack-small-4x4" (n x n copies of a stored packing, tilePacking; 4x4 of pack-small is 156 800 grains
+// in the paper's 56 mm x 68 mm cell, a stand-in for pack-paper while that is not made).
+struct PackingName {
+  std::string base;  // the stored packing
+  int tiles = 1;
+};
+inline PackingName parsePackingName(const std::string &name) {
+  PackingName p{name, 1};
+  const auto dash = name.rfind('-');
+  const auto x = name.rfind('x');
+  if (dash != std::string::npos && x != std::string::npos && x > dash + 1) {
+    const std::string a = name.substr(dash + 1, x - dash - 1), b = name.substr(x + 1);
+    if (!a.empty() && a == b && a.find_first_not_of("0123456789") == std::string::npos) {
+      p.base = name.substr(0, dash);
+      p.tiles = std::stoi(a);
+    }
+  }
+  return p;
 }
 
 // The flip scene that loads a packing: pack-paper -> flip, pack-small -> flip-small.

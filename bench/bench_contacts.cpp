@@ -1,5 +1,6 @@
 // Contact benchmarks on the stored 160k packing (pack-paper; GASGRAIN_BENCH_PACKING=pack-small for a
-// quick check on 9800 grains). The state is the settled packing at rest under gravity, with the flip
+// quick check on 9800 grains, pack-small-4x4 for pack-small tiled 4 x 4: 156 800 grains in the
+// paper's 56 mm x 68 mm cell, a stand-in while pack-paper is not made). The state is the settled packing at rest under gravity, with the flip
 // scene's contact settings (e = 0.5, tolerance 1e-4, relaxation 1, predictive rows) and gas off:
 // the packing is loaded once per process into a static fixture, its stored impulses (rescaled from
 // the packing's time step to the scene's) warm-start kSettleSteps ordinary steps, and the rows are
@@ -76,10 +77,15 @@ struct ContactFixture {
 std::unique_ptr<ContactFixture> makeFixture() {
   auto f = std::make_unique<ContactFixture>();
   f->packing = bench::envOr("GASGRAIN_BENCH_PACKING", "pack-paper");
-  const Packing &pk = bench::storedPacking(f->packing);
-  std::vector<std::string> overrides = {"grains.transform=none", "gas.enabled=false"};
+  const bench::PackingName name = bench::parsePackingName(f->packing);
+  const Packing &base = bench::storedPacking(name.base);
+  const Packing tiled = name.tiles > 1 ? bench::tilePacking(base, name.tiles) : Packing{};
+  const Packing &pk = name.tiles > 1 ? tiled : base;
+  std::vector<std::string> overrides = {"grains.transform=none", "gas.enabled=false",
+                                        fmt::format("cell.width={}", pk.meta.cell_width),
+                                        fmt::format("cell.height={}", pk.meta.cell_height)};
   for (const std::string &o : bench::benchOverrides()) overrides.push_back(o);
-  const Scene scene = loadScene(bench::flipSceneOf(f->packing), overrides);
+  const Scene scene = loadScene(bench::flipSceneOf(name.base), overrides);
   Grains g = pk.grains;
   placePacking(g, scene);  // as stored: velocities zero, ids = file order
   f->world = makeWorld(scene, std::move(g));
@@ -87,7 +93,7 @@ std::unique_ptr<ContactFixture> makeFixture() {
 
   // Warm start of the first step: the packing's impulses, rescaled to this scene's time step
   // (an impulse at rest is a force times h).
-  const double scale = scene.time.h / loadScene(f->packing).time.h;
+  const double scale = scene.time.h / loadScene(name.base).time.h;
   std::vector<ContactRow> stored(pk.contacts.p.size());
   for (std::size_t k = 0; k < stored.size(); ++k)
     stored[k] = {pk.contacts.i[k], pk.contacts.j[k], 0, 0, 0, 0, scale * pk.contacts.p[k]};

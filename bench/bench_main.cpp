@@ -1,9 +1,10 @@
 // gasgrain_bench's main: Google Benchmark's, plus
 //  - the machine and build recorded in the JSON context (CPU model, cores available to this process,
 //    compiler, compile flags, git commit, load average at start, benchmark knobs from the environment);
-//  - a default filter that leaves out the big BM_Step sizes (160k, 640k: each needs a 1000-step warm-up
-//    of minutes): a run without --benchmark_filter stays quick-ish; name them to run them, e.g.
-//    --benchmark_filter='BM_Step/160k' or --benchmark_filter=. for everything.
+//  - a default filter that leaves out the big BM_Step sizes (160k, 640k and their pack-small stand-ins
+//    156k, 627k: each needs a 1000-step warm-up of minutes): a run without --benchmark_filter stays
+//    quick-ish; name them to run them, e.g. --benchmark_filter='BM_Step/160k' or
+//    --benchmark_filter=. for everything.
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 #include <sched.h>
@@ -22,7 +23,7 @@
 
 namespace {
 
-constexpr const char *kDefaultFilter = "-BM_Step/(160k|640k)";
+constexpr const char *kDefaultFilter = "-BM_Step/(160k|640k|156k|627k)/";
 
 std::string trim(std::string s) {
   const auto b = s.find_first_not_of(" \t\r\n"), e = s.find_last_not_of(" \t\r\n");
@@ -146,8 +147,8 @@ int main(int argc, char **argv) {
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   if (!has_filter) {
     benchmark::SetBenchmarkFilter(kDefaultFilter);
-    std::cerr << fmt::format("gasgrain_bench: no --benchmark_filter given: using '{}' (BM_Step at 160k and 640k "
-                             "are opt-in; --benchmark_filter=. runs everything)\n",
+    std::cerr << fmt::format("gasgrain_bench: no --benchmark_filter given: using '{}' (BM_Step at 156k and more "
+                             "is opt-in; --benchmark_filter=. runs everything)\n",
                              kDefaultFilter);
   }
   addMachineContext();

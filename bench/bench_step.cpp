@@ -6,8 +6,11 @@
 //   40k    flip-small in a 28 mm x 34 mm cell with pack-small tiled 2 x 2 (39 200 grains, 80 x 97)
 //   160k   scene flip as built in (pack-paper, 160 000 grains, 56 mm x 68 mm, 160 x 194)
 //   640k   flip in a 112 mm x 136 mm cell with pack-paper tiled 2 x 2 (640 000 grains, 320 x 389)
+//   156k   flip-small in the 160k cell and grid with pack-small tiled 4 x 4 (156 800 grains)
+//   627k   flip-small in the 640k cell and grid with pack-small tiled 8 x 8 (627 200 grains)
+//          (the last two: stand-ins for 160k and 640k that need only pack-small)
 //
-// Tiling (tileGrains): copies side by side at multiples of the packing's cell width, the upper row of
+// Tiling (bench::tilePacking): copies side by side at multiples of the packing's cell width, the upper row of
 // copies shifted up by the packing's column top so it rests on the lower one; then the scene places
 // the tiled grains as it places a stored packing (flip about the cell centre).
 //
@@ -58,30 +61,17 @@ const std::vector<SizeSpec> &sizes() {
       {"40k", "pack-small", "flip-small", {"cell.width=0.028", "cell.height=0.034", "gas.nodes_across=80"}, 2, 10},
       {"160k", "pack-paper", "flip", {}, 1, 5},
       {"640k", "pack-paper", "flip", {"cell.width=0.112", "cell.height=0.136", "gas.nodes_across=320"}, 2, 3},
+      // Stand-ins from pack-small while pack-paper is not made: the same cells and grids as 160k and
+      // 640k, tiled 4 x 4 and 8 x 8 from the 9800-grain packing (its 14 mm x 17 mm cell is the paper's
+      // scaled by 1/4).
+      {"156k", "pack-small", "flip-small", {"cell.width=0.056", "cell.height=0.068", "gas.nodes_across=160"}, 4, 5},
+      {"627k", "pack-small", "flip-small", {"cell.width=0.112", "cell.height=0.136", "gas.nodes_across=320"}, 8, 3},
   };
   return s;
 }
 
 }  // namespace
 
-namespace gg::bench {
-
-// nx x ny copies of the grains of a packing made in a cell of width `width` (m): copy (a, b) is
-// shifted by (a width, b top), top = the highest grain top of the packing. Copies side by side meet
-// where the packing met its side walls, and each row of copies rests on the free surface of the one
-// below: no overlaps by construction (gaps, where the free surface is rough).
-Grains tileGrains(const Grains &g, double width, int nx, int ny) {
-  double top = 0;
-  for (std::size_t i = 0; i < g.size(); ++i) top = std::max(top, g.x[i].y + g.radius[i]);
-  Grains out;
-  out.density = g.density;
-  for (int b = 0; b < ny; ++b)
-    for (int a = 0; a < nx; ++a)
-      for (std::size_t i = 0; i < g.size(); ++i) out.add({g.x[i].x + a * width, g.x[i].y + b * top}, g.radius[i]);
-  return out;
-}
-
-}  // namespace gg::bench
 
 namespace {
 
@@ -120,7 +110,7 @@ std::unique_ptr<StepFixture> makeStepFixture(const SizeSpec &spec) {
   std::vector<std::string> overrides = spec.overrides;
   for (const std::string &o : bench::benchOverrides()) overrides.push_back(o);
   const Scene scene = loadScene(spec.scene, overrides);
-  Grains g = spec.tiles > 1 ? bench::tileGrains(pk.grains, pk.meta.cell_width, spec.tiles, spec.tiles) : pk.grains;
+  Grains g = spec.tiles > 1 ? bench::tilePacking(pk, spec.tiles).grains : pk.grains;
   placePacking(g, scene);
   auto f = std::make_unique<StepFixture>();
   f->world = makeWorld(scene, std::move(g));
