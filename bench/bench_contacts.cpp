@@ -176,6 +176,7 @@ void BM_Detect(benchmark::State &state, int workers) {
   setCommonCounters(state, *f);
   state.counters["contacts"] = static_cast<double>(rows.size());
   state.counters["workers"] = workers;
+  state.counters["cores"] = sw.total > 0 ? sw.cpu / sw.total : 0.0;  // cores obtained: CPU / wall
   state.counters["ns_per_grain"] = 1e9 * sw.total / (static_cast<double>(state.iterations()) * w.grains.size());
 }
 
@@ -219,6 +220,7 @@ void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers) {
   setCommonCounters(state, *f);
   const double updates = static_cast<double>(state.iterations()) * static_cast<double>(rows.size());
   state.counters["workers"] = workers;
+  state.counters["cores"] = sw.total > 0 ? sw.cpu / sw.total : 0.0;  // cores obtained: CPU / wall
   state.counters["omega"] = omega;
   state.counters["ns_per_update"] = 1e9 * sw.total / updates;
   state.counters["ns_per_update_core"] = 1e9 * sw.total * workers / updates;
@@ -263,6 +265,7 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   setCommonCounters(state, *f);
   const double n = static_cast<double>(state.iterations());
   state.counters["workers"] = kWorkers;
+  state.counters["cores"] = sw.total > 0 ? sw.cpu / sw.total : 0.0;  // cores obtained: CPU / wall
   state.counters["sweeps"] = sweeps / n;
   state.counters["converged"] = converged ? 1 : 0;
   state.counters["residual"] = st.residual;
@@ -337,6 +340,7 @@ void BM_SweepFloor(benchmark::State &state, int workers) {
   setCommonCounters(state, *f);
   const double updates = static_cast<double>(state.iterations()) * static_cast<double>(n);
   state.counters["workers"] = workers;
+  state.counters["cores"] = sw.total > 0 ? sw.cpu / sw.total : 0.0;  // cores obtained: CPU / wall
   state.counters["ns_per_update"] = 1e9 * sw.total / updates;
   state.counters["ns_per_update_core"] = 1e9 * sw.total * workers / updates;
   state.counters["cpu_ns_per_update"] = 1e9 * sw.cpu / updates;

@@ -179,6 +179,7 @@ void BM_Step(benchmark::State &state, const SizeSpec *spec, int workers) {
   const double n = static_cast<double>(state.iterations());
   for (Stage s : composedStages(w)) state.counters[fmt::format("{}_ms", stageName(s))] = 1e3 * stage[static_cast<int>(s)] / n;
   state.counters["workers"] = workers;
+  state.counters["cores"] = sw.total > 0 ? sw.cpu / sw.total : 0.0;  // cores obtained: CPU / wall
   state.counters["grains"] = static_cast<double>(w.grains.size());
   state.counters["rows"] = rows / n;
   state.counters["sweeps"] = sweeps / n;
