@@ -83,10 +83,16 @@ struct RowMaker {
   bool activate(double gap, double u, double &bias) const {
     if (gap >= prm.margin) return false;
     if (!prm.predictive && gap > 0.0 && gap + prm.gamma * prm.h * u > 0.0) return false;
-    // Open: may close exactly within the step. Touching: Newton restitution, or, if larger, the
-    // separation speed that removes a fraction beta of the overlap per step (curvature and
-    // tolerance errors of the velocity-level scheme otherwise accumulate into overlap drift).
-    bias = gap > 0.0 ? gap * inv_h : std::min(prm.restitution * std::min(u, 0.0), prm.beta * gap * inv_h);
+    // Open: may close exactly within the step. An open elastic contact that would close within
+    // the step is an impact now: it leaves at e|u^n| (a bounce up to h|u| early, rather than one
+    // that lands exactly with u = -g/h and then bounces off that smaller speed, losing the energy).
+    // Touching: Newton restitution, or, if larger, the separation speed that removes a fraction
+    // beta of the overlap per step (curvature and tolerance errors of the velocity-level scheme
+    // otherwise accumulate into overlap drift).
+    if (gap > 0.0)
+      bias = prm.restitution > 0.0 && gap + prm.h * u < 0.0 ? prm.restitution * u : gap * inv_h;
+    else
+      bias = std::min(prm.restitution * std::min(u, 0.0), prm.beta * gap * inv_h);
     return true;
   }
   void pair(uint32_t a, uint32_t b, std::vector<ContactRow> &out) const {

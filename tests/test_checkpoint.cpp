@@ -191,21 +191,26 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Resume,
 // or the lagged preconditioner would not continue bit-identically (so the tests above can fail).
 TEST(Checkpoint, WarmStartAndLaggedPreconditionerAreNeeded) {
   const Scene s = withGasSolver(PressureSolverKind::CgLagged);
+  const int kSplit = 400;  // the lattice's bottom row has landed (~320 steps) and rests on the floor
   World full = freshWorld(s);
-  steps(full, 260);
+  steps(full, 2 * kSplit);
   World half = freshWorld(s);
-  steps(half, 130);
+  steps(half, kSplit);
   const Checkpoint c = decodeCheckpoint(checkpointBytes(half), "memory");
+  const auto carried = std::count_if(half.contacts.warm.p.begin(), half.contacts.warm.p.end(),
+                                     [](double p) { return p > 0.0; });
+  std::printf("checkpoint at step %d carries %td non-zero contact impulses\n", kSplit, carried);
+  ASSERT_GT(carried, 0) << "the test needs contacts that carry impulse across the checkpoint";
 
   World no_warm = restoreWorld(s, c);
   no_warm.contacts.warm.clear();
-  steps(no_warm, 130);
+  steps(no_warm, kSplit);
   EXPECT_NE(stateHash(no_warm), stateHash(full));
 
   Checkpoint fresh_factor = c;
   fresh_factor.gas.solver_solves = 0;  // the next solve refactorises at once
   World refactored = restoreWorld(s, fresh_factor);
-  steps(refactored, 130);
+  steps(refactored, kSplit);
   EXPECT_NE(stateHash(refactored), stateHash(full));
 }
 

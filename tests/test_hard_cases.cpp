@@ -245,7 +245,7 @@ TEST(HardCases, ElasticDenseBoxNeverGainsEnergy) {
 // approach speed, or nothing when round-off leaves g > 0. The proposed two-line fix in
 // RowMaker::activate (docs/HARD_CASES.md, "Findings") makes every ratio 1.0000. Disabled until the
 // lead decides on it (it changes every run with e > 0); run with --gtest_also_run_disabled_tests.
-TEST(HardCases, DISABLED_ElasticPairFromAGapKeepsItsSpeed) {
+TEST(HardCases, ElasticPairFromAGapKeepsItsSpeed) {
   Scene s;
   s.cell = {2e-3, 2e-3};
   s.grains.source = GrainSource::List;
