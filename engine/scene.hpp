@@ -115,11 +115,13 @@ struct GasSettings {
   bool cutoff_in_capacity = false;
   DiameterBasis diameter_basis = DiameterBasis::Mean;
   VelocityAverage velocity_average = VelocityAverage::Mass;
-  PressureSolverKind solver = PressureSolverKind::Cholmod;
+  // cg-lagged: CG to `tolerance` on a CHOLMOD factor refreshed every `lag` steps; on the paper's
+  // 160 x 194 grid 4.9 ms per step against 30 ms for refactorising every step (bench/README.md).
+  PressureSolverKind solver = PressureSolverKind::CgLagged;
   bool supernodal = false;        // cholmod: supernodal instead of simplicial factorisation
   double tolerance = 1e-10;       // cg, cg-lagged: relative residual (-)
   int max_iterations = 1000;      // cg, cg-lagged (-)
-  int lag = 10;                   // cg-lagged: refactorise the preconditioner every this many steps (-)
+  int lag = 50;                   // cg-lagged: refactorise the preconditioner every this many steps (-)
   double theta = 1.0;             // time scheme: 1 = backward Euler; 0.6 <= theta <= 1 allowed (-)
   bool linearised = false;        // conductivity with P0 instead of P (-)
   // Dirichlet p = 0 (open to P0) per wall instead of the closed-wall Neumann condition.
