@@ -103,6 +103,7 @@ StepContext makeContext(const World &w) {
                 s.contacts.restitution, s.contacts.predictive, s.contacts.activation_gamma, s.contacts.overlap_correction,
                 s.walls.enabled, s.cell};
   ctx.solve = {s.contacts.tolerance, s.contacts.max_sweeps, s.contacts.relaxation};
+  ctx.max_displacement = std::sqrt(vmax) * ctx.h;
   return ctx;
 }
 
@@ -132,6 +133,7 @@ std::vector<StageEntry> composeStep(const Scene &s) {
 void step(World &w) {
   const StepContext ctx = makeContext(w);
   StepProfile prof;
+  prof.max_displacement = ctx.max_displacement;
   for (const StageEntry &stage : w.pipeline) {
     const auto t0 = std::chrono::steady_clock::now();
     stage.run(w, ctx, prof);

@@ -56,6 +56,7 @@ struct StepProfile {
   std::array<double, static_cast<int>(Stage::Count)> seconds{};  // wall time per stage (s)
   int sweeps = 0;               // Gauss-Seidel sweeps this step (-)
   double residual = 0.0;        // last relative impulse change (-)
+  double max_displacement = 0.0;  // largest |v^n| h among the grains at the start of the step (m)
   bool contacts_converged = true;
   int pressure_iterations = 0;  // (-)
   bool pressure_ok = true;
@@ -69,6 +70,7 @@ struct StepContext {
   Vec2 gravity;                 // (m/s^2)
   DetectParams detect;
   ContactSolveParams solve;
+  double max_displacement;      // largest |v^n| h (m)
 };
 
 struct World;

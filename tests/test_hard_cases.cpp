@@ -698,6 +698,22 @@ TEST(HardCases, NonConvergedPressureSolveIsReportedAndObeysStopOnFailure) {
       << stop.sum.stop_reason;
 }
 
+// A time step far beyond MODEL §6's 2-4 % of d per step fails no solver; the driver says so.
+TEST(HardCases, TooLargeTimeStepIsWarnedAbout) {
+  Scene s = starvedScene();
+  const DriverRun usual = runDriver(s, "h_usual");
+  s.time.h = 1e-3;  // grains start at rest: |v| h passes 10 % of d after a few steps of free fall
+  s.time.end = 2e-2;
+  s.output.series_interval = 1e-3;
+  const DriverRun large = runDriver(s, "h_large");
+  const std::size_t at = large.log.find("warning: time step too large for the grain speeds at step ");
+  std::printf("hard case h = 1e-3 s: %s\n",
+              at == std::string::npos ? "no warning" : large.log.substr(at, large.log.find('\n', at) - at).c_str());
+  EXPECT_EQ(usual.log.find("time step too large"), std::string::npos) << usual.log;
+  EXPECT_NE(at, std::string::npos) << large.log;
+  EXPECT_EQ(large.sum.end, RunEnd::Completed);  // a warning, not a stop
+}
+
 // The same through the CLI on a built-in scene: exit 3 on the stop rule, 0 with warnings without it.
 TEST(HardCases, CliStopsCleanlyOnPressureFailure) {
   TempDir tmp("cli");

@@ -27,7 +27,8 @@ std::string clockText(double seconds) {
 }
 
 constexpr int kWarnFirst = 3;           // incidents reported one by one
-constexpr double kWarnEverySeconds = 10;  // then at most one line per this many wall seconds
+constexpr double kWarnEverySeconds = 10;
+constexpr double kLargeStepFraction = 0.1;  // displacement per step, of the mean diameter, that is warned about  // then at most one line per this many wall seconds
 }  // namespace
 
 const char *runEndName(RunEnd e) {
@@ -103,6 +104,8 @@ RunDriver::RunDriver(World world, const std::filesystem::path &dir, RunOptions o
     : w_(std::move(world)), paths_(dir), opts_(opts), plan_(OutputPlan::fromScene(w_.scene)) {
   cap_reporter_ = std::make_unique<Reporter>(Reporter{"contact solve hit the sweep cap", &sum_.sweep_cap});
   pressure_reporter_ = std::make_unique<Reporter>(Reporter{"pressure solve failed", &sum_.pressure_failure});
+  large_step_reporter_ = std::make_unique<Reporter>(
+      Reporter{"time step too large for the grain speeds", &large_steps_});
 }
 
 RunDriver::RunDriver(World world, const std::filesystem::path &dir, RunOptions opts, ResumePoint resume)
@@ -161,6 +164,15 @@ bool RunDriver::advance() {
   for (std::size_t k = 0; k < prof.seconds.size(); ++k) sum_.stage_seconds[k] += prof.seconds[k];
 
   bool stop = false;
+  // MODEL §6: a grain should move <= 2-4 % of d per step; well beyond that the contact and
+  // coupling errors grow without any solver failing, so say so (no stop: the results may still do).
+  if (prof.max_displacement > kLargeStepFraction * w_.d_mean) {
+    const std::string line = large_step_reporter_->record(
+        w_.step, w_.t, fmt::format(": the fastest grain moved {:.3g} m = {:.1f} % of the mean diameter in one step "
+                                   "(h = {:.3g} s; MODEL §6 asks for <= 2-4 %, lower time.h)",
+                                   prof.max_displacement, 100.0 * prof.max_displacement / w_.d_mean, w_.scene.time.h));
+    if (!line.empty() && opts_.log) { clearProgress(); *opts_.log << line << "\n" << std::flush; }
+  }
   if (!prof.contacts_converged) {
     const std::string line = cap_reporter_->record(
         w_.step, w_.t, fmt::format(" ({} sweeps, residual {:.3g} > tolerance {:.3g})", prof.sweeps, prof.residual,
@@ -305,6 +317,9 @@ std::string RunDriver::summaryText() const {
   out += fmt::format("gasgrain:   contact solves at the sweep cap ({} sweeps): {}\n", w_.scene.contacts.max_sweeps,
                      incidents(s.sweep_cap));
   if (w_.gas) out += fmt::format("gasgrain:   failed pressure solves: {}\n", incidents(s.pressure_failure));
+  if (large_steps_.count > 0)
+    out += fmt::format("gasgrain:   steps with a grain moving > {:.0f} % of the mean diameter{}: {}\n",
+                       100 * kLargeStepFraction, resumed_ ? " (this segment)" : "", incidents(large_steps_));
   out += fmt::format("gasgrain:   wrote {} series rows, {} snapshots, {} frames to {}\n", series_ ? series_->rows() : 0,
                      st_.snapshots.size(), st_.frames, paths_.dir.string());
   if (checkpoint_step_ >= 0)

@@ -157,7 +157,8 @@ class RunDriver {
   int64_t checkpoint_step_ = -1;
   int64_t progress_step_ = 0;
   bool progress_shown_ = false;  // a TTY progress line is on screen
-  std::unique_ptr<Reporter> cap_reporter_, pressure_reporter_;
+  Incidents large_steps_;         // this segment only: not in checkpoints
+  std::unique_ptr<Reporter> cap_reporter_, pressure_reporter_, large_step_reporter_;
 };
 
 }  // namespace gg
