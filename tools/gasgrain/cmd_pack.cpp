@@ -1,6 +1,5 @@
 // gasgrain pack SCENE --out FILE.h5: settles a packing scene (rain or deposition, gas off) with
 // settlePacking and stores it as a packing file (engine/io/packing_file.hpp, docs/OUTPUTS.md).
-#include <tbb/global_control.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -15,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/workers.hpp"
 #include "engine/io/atomic_file.hpp"
 #include "engine/io/packing_file.hpp"
 #include "engine/io/scene_file.hpp"
@@ -50,9 +50,7 @@ std::string sceneTextForHash(const std::string &scene, const std::vector<std::st
   return text;
 }
 
-int packCommand(const PackArgs &a) {
-  std::optional<tbb::global_control> threads;
-  if (a.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(a.threads));
+int packCommandIn(const PackArgs &a) {
   const std::filesystem::path out = a.out;
   Scene scene;
   try {
@@ -120,6 +118,10 @@ int packCommand(const PackArgs &a) {
   }
   return 0;
 }
+int packCommand(const PackArgs &a) {
+  return withWorkers(a.threads, [&] { return packCommandIn(a); });
+}
+
 }  // namespace
 
 void addPackCommand(CLI::App &app) {

@@ -5,7 +5,7 @@
 // SIGINT and SIGTERM end a run cleanly after the current step: outputs and a checkpoint are written,
 // the exit code is 128 + the signal (130, 143); a second signal kills at once (the checkpoint files
 // are replaced atomically, so the previous one survives).
-#include <tbb/global_control.h>
+#include <tbb/task_arena.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/workers.hpp"
 #include "engine/io/checkpoint.hpp"
 #include "engine/io/packing_file.hpp"
 #include "engine/io/run_dir.hpp"
@@ -168,10 +169,8 @@ int resumeCommand(const RunArgs &a, std::size_t workers) {
   }
 }
 
-int runCommand(const RunArgs &a) {
-  std::optional<tbb::global_control> threads;
-  if (a.threads > 0) threads.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(a.threads));
-  const auto workers = tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism);
+int runCommandIn(const RunArgs &a) {
+  const auto workers = static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
   if (!a.resume.empty()) return resumeCommand(a, workers);
   if (a.out.empty()) {
     std::cerr << "gasgrain run: error: --out DIR is required (or --resume DIR)\n";
@@ -217,6 +216,10 @@ int runCommand(const RunArgs &a) {
     std::cerr << "\ngasgrain run: error: " << e.what() << "\n";
     return 1;
   }
+}
+
+int runCommand(const RunArgs &a) {
+  return withWorkers(a.threads, [&] { return runCommandIn(a); });
 }
 
 }  // namespace

@@ -2,13 +2,13 @@
 
 #include <fmt/format.h>
 #include <sys/resource.h>
-#include <tbb/global_control.h>
 
 #include <cmath>
 #include <fstream>
 #include <optional>
 #include <sstream>
 
+#include "engine/workers.hpp"
 #include "engine/io/atomic_file.hpp"
 #include "engine/io/checkpoint.hpp"
 #include "engine/io/packing_file.hpp"
@@ -112,9 +112,9 @@ MemberStatus inspectMember(const fs::path &dir, const Scene &scene) {
   return st;
 }
 
-MemberRunResult runMember(const fs::path &dir, const Scene &scene, const MemberStatus &status,
-                          const MemberRunOptions &opt) {
-  tbb::global_control workers(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(opt.threads));
+namespace {
+MemberRunResult runMemberIn(const fs::path &dir, const Scene &scene, const MemberStatus &status,
+                            const MemberRunOptions &opt) {
   RunOptions ro;
   ro.log = opt.log;
   ro.progress = opt.progress;
@@ -231,6 +231,12 @@ MemberRunResult runMember(const fs::path &dir, const Scene &scene, const MemberS
   r.end = runEndName(s.end);
   r.summary = std::move(j);
   return r;
+}
+}  // namespace
+
+MemberRunResult runMember(const fs::path &dir, const Scene &scene, const MemberStatus &status,
+                          const MemberRunOptions &opt) {
+  return withWorkers(opt.threads, [&] { return runMemberIn(dir, scene, status, opt); });
 }
 
 }  // namespace gg::study
