@@ -696,6 +696,29 @@ TEST(SceneDocs, EveryKeyIsDocumented) {
 }  // namespace gg
 
 namespace gg {
+// ---- found by fuzzing (tests/fuzz/fuzz_scene.cpp, docs/HARD_CASES.md) ---------------------------
+
+// Arrays and tables in error messages are written by scene_file.cpp itself: streaming them through
+// toml++ 3.3's formatter was undefined behaviour for any float below 1 (log10 < 0 cast to size_t),
+// inf, nan or INT64_MIN (negated), e.g. the misspelt section below. UBSan in the clang fuzz build saw it;
+// the GCC builds here use the prebuilt toml++ and cannot, so this checks the text we now write.
+TEST(SceneFile, ArraysAndTablesInMessagesAreWrittenInline) {
+  SceneError e = parseError("[contact]\nrestitution = 0.5\n");
+  EXPECT_EQ(e.field, "contact");
+  EXPECT_EQ(e.value, "{ restitution = 0.5 }");
+  e = parseError("[cell]\nwidth = [0.02, -9223372036854775808, inf, -nan, { a = 1e-300 }]\n");
+  EXPECT_EQ(e.field, "cell.width");
+  EXPECT_EQ(e.value, "[ 0.02, -9223372036854775808, inf, nan, { a = 1e-300 } ]");
+  EXPECT_CONTAINS(e.allowed, "got an array");
+  // Long values are cut at 80 characters.
+  std::string many = "[output]\nframe_width = [";
+  for (int k = 0; k < 1000; ++k) many += "0.5, ";
+  e = parseError(many + "0.5]\n");
+  EXPECT_EQ(e.value.size(), 80u);
+  EXPECT_EQ(e.value.substr(77), "...");
+}
+
+
 namespace {
 // Prints the message of each kind of bad input (the table of issue 6 §4 reads from this output) and
 // checks each starts with its origin and names its field.

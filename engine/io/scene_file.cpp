@@ -55,12 +55,45 @@ struct Ctx {
 
 std::string tomlString(std::string_view v);
 
+// Appends `n` as the user would write it in TOML, arrays and tables inline, stopping once `out` is
+// longer than `limit`. Arrays and tables are written here, not by streaming them through toml++:
+// its formatter (toml_formatter_count_inline_columns, toml++ 3.3) casts log10 of a float below 1,
+// or of inf/nan, to size_t and negates INT64_MIN, both undefined behaviour (found by
+// tests/fuzz/fuzz_scene; upstream marzer/tomlplusplus PR #276). Single values are streamed as before.
+void appendValueText(std::string &out, const toml::node &n, std::size_t limit) {
+  if (out.size() > limit) return;
+  if (const auto *str = n.as_string()) {
+    out += tomlString(str->get());
+  } else if (const auto *a = n.as_array()) {
+    out += "[ ";
+    for (std::size_t k = 0; k < a->size() && out.size() <= limit; ++k) {
+      if (k) out += ", ";
+      appendValueText(out, *a->get(k), limit);
+    }
+    out += " ]";
+  } else if (const auto *t = n.as_table()) {
+    out += "{ ";
+    bool first = true;
+    for (auto &&[k, v] : *t) {
+      if (out.size() > limit) break;
+      if (!first) out += ", ";
+      first = false;
+      out += k.str();
+      out += " = ";
+      appendValueText(out, v, limit);
+    }
+    out += " }";
+  } else {
+    std::ostringstream os;
+    os << toml::node_view<const toml::node>(&n);
+    out += os.str();
+  }
+}
+
 // The value as the user would write it in TOML (strings in double quotes), shortened for messages.
 std::string valueText(const toml::node &n) {
-  if (const auto *str = n.as_string()) return tomlString(str->get());
-  std::ostringstream os;
-  os << toml::node_view<const toml::node>(&n);
-  std::string s = os.str();
+  std::string s;
+  appendValueText(s, n, 80);
   std::replace(s.begin(), s.end(), '\n', ' ');
   if (s.size() > 80) s = s.substr(0, 77) + "...";
   return s;
