@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <string_view>
 
 #include "engine/io/scene_file.hpp"
 #include "engine/setup.hpp"
@@ -47,6 +48,38 @@ void intAtLeast(const std::string &f, long long v, long long lo, const char *not
 }
 void intInRange(const std::string &f, long long v, long long lo, long long hi, const char *unit = "-") {
   if (v < lo || v > hi) refuse(f, std::to_string(v), fmt::format("must be an integer in [{}, {}] ({})", lo, hi, unit));
+}
+
+// Strict UTF-8 (no overlong forms, no surrogates, nothing above U+10FFFF), as TOML requires of every
+// string: a text field is written to the run directory's scene.toml, which must read back. Text from
+// a scene file is checked by the TOML parser already; a --set value taken as a bare string, or a file
+// stem taken as the name, is not.
+bool validUtf8(std::string_view s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const auto b = static_cast<unsigned char>(s[i]);
+    std::size_t n;
+    uint32_t cp;
+    if (b < 0x80) { ++i; continue; }
+    if (b >= 0xC2 && b <= 0xDF) { n = 1; cp = b & 0x1F; }
+    else if (b >= 0xE0 && b <= 0xEF) { n = 2; cp = b & 0x0F; }
+    else if (b >= 0xF0 && b <= 0xF4) { n = 3; cp = b & 0x07; }
+    else return false;  // a continuation byte, C0/C1 (overlong) or F5..FF
+    if (s.size() - i <= n) return false;
+    for (std::size_t k = 1; k <= n; ++k) {
+      const auto c = static_cast<unsigned char>(s[i + k]);
+      if ((c & 0xC0) != 0x80) return false;
+      cp = (cp << 6) | (c & 0x3F);
+    }
+    if ((n == 2 && cp < 0x800) || (n == 3 && cp < 0x10000) || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF))
+      return false;
+    i += n + 1;
+  }
+  return true;
+}
+
+void utf8Text(const std::string &f, const std::string &v) {
+  if (!validUtf8(v))
+    refuse(f, "\"" + v + "\"", "must be valid UTF-8 text (it is written to the run directory's scene.toml)");
 }
 
 void validateCell(const CellBox &c) {
@@ -193,6 +226,9 @@ void validateOutput(const OutputSettings &o) {
 
 void validateScene(const Scene &s) {
   if (s.name.empty()) refuse("name", "\"\"", "must be a non-empty string (names outputs and packing caches)");
+  utf8Text("name", s.name);
+  utf8Text("description", s.description);
+  utf8Text("grains.packing_file", s.grains.packing_file);
   validateCell(s.cell);
   validateGrainSettings(s);
   validateRain(s);

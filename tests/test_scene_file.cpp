@@ -718,6 +718,37 @@ TEST(SceneFile, ArraysAndTablesInMessagesAreWrittenInline) {
   EXPECT_EQ(e.value.substr(77), "...");
 }
 
+// A --set value that is not TOML is taken as a bare string, unchecked by the TOML parser; invalid
+// UTF-8 there was accepted and then written into the run directory's scene.toml, which no longer read
+// back (`gasgrain run --resume` refused it). The same for a file stem taken as the name.
+TEST(SceneFile, TextFieldsMustBeValidUtf8) {
+  for (const std::string bad : {"\xff", "a\xc3", "\xc0\xaf", "\xed\xa0\x80", "\xf4\x90\x80\x80", "\x80"}) {
+    SceneError e = errorOf([&] { loadScene("pile", {"description=" + bad}); });
+    EXPECT_EQ(e.field, "description");
+    EXPECT_CONTAINS(e.allowed, "valid UTF-8");
+    EXPECT_EQ(e.origin, "--set description=" + bad);
+    e = errorOf([&] { loadScene("pile", {"name=x" + bad}); });
+    EXPECT_EQ(e.field, "name");
+    e = errorOf([&] { loadScene("pile", {"grains.packing_file=" + bad}); });
+    EXPECT_EQ(e.field, "grains.packing_file");
+  }
+  // Valid UTF-8 (2-, 3- and 4-byte forms) is taken and round-trips.
+  const Scene s = loadScene("pile", {"description=\xc2\xb5m \xe2\x80\xaf \xf0\x9f\x98\x80 \x7f end"});
+  EXPECT_EQ(s.description, "\xc2\xb5m \xe2\x80\xaf \xf0\x9f\x98\x80 \x7f end");
+  const std::string text = sceneToToml(s);
+  EXPECT_EQ(sceneToToml(parseScene(text, "round trip")), text);
+
+  const auto dir = std::filesystem::temp_directory_path() / fmt::format("gasgrain_utf8_test_{}", ::getpid());
+  std::filesystem::create_directories(dir);
+  const auto path = dir / "bad\xff.toml";
+  std::ofstream(path) << "[contacts]\nrestitution = 0.25\n";
+  const SceneError e = errorOf([&] { loadScene(path.string()); });
+  EXPECT_EQ(e.field, "name");
+  EXPECT_EQ(e.origin, path.string());
+  std::ofstream(path) << "name = \"named\"\n";
+  EXPECT_EQ(loadScene(path.string()).name, "named");  // a name in the file replaces the stem
+  std::filesystem::remove_all(dir);
+}
 
 namespace {
 // Prints the message of each kind of bad input (the table of issue 6 §4 reads from this output) and
