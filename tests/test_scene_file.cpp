@@ -394,7 +394,7 @@ Scene everyFieldChanged() {
   a.cutoff_in_capacity = true;
   a.diameter_basis = DiameterBasis::Sauter;
   a.velocity_average = VelocityAverage::Flux;
-  a.solver = PressureSolverKind::CgLagged;
+  a.solver = PressureSolverKind::Umfpack;  // not the default (cg-lagged since 9969d40)
   a.supernodal = true;
   a.tolerance = 1e-12;
   a.max_iterations = 500;
@@ -447,7 +447,7 @@ TEST(SceneFile, RoundTripReproducesEveryField) {
   EXPECT_EQ(r.rain.batch, 17u);
   EXPECT_EQ(r.gravity.g, 9.80665);
   EXPECT_EQ(r.contacts.max_sweeps, 777);
-  EXPECT_EQ(r.gas.solver, PressureSolverKind::CgLagged);
+  EXPECT_EQ(r.gas.solver, PressureSolverKind::Umfpack);
   EXPECT_EQ(r.gas.cutoff_basis, CutoffBasis::ThreeD);
   EXPECT_TRUE(r.gas.open_top);
   EXPECT_EQ(r.time.h, 2.5e-6);
