@@ -137,7 +137,7 @@ void accuracy(Builder &b, const StudyOptions &o) {
                            {fmt::format("contacts.tolerance={}", kAccuracyRefTolerance),
                             fmt::format("contacts.max_sweeps={}", kRefMaxSweeps), fmt::format("time.h={}", kAccuracyRefStep)});
   ref.reference = true;
-  b.add("baseline", "baseline", "the scene's settings (tol 1e-4, h = 1e-5 s, 40 nodes, cholmod)", scene);
+  b.add("baseline", "baseline", "the scene's settings (tol 1e-4, h = 1e-5 s, 40 nodes, cg-lagged)", scene);
   for (double tol : {1e-2, 1e-3, 1e-4, 1e-5, 1e-6}) {
     StudyMember &m = b.add("contact-tol-" + sci(tol), "contact tolerance", "tol " + sci(tol), scene,
                            {fmt::format("contacts.tolerance={}", tol)});
