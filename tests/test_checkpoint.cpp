@@ -15,28 +15,15 @@
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
 #include "tests/test_checkpoint_scenes.hpp"
+#include "tests/test_support.hpp"
 
 namespace gg {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string &name) {
-    path = fs::temp_directory_path() / ("gasgrain_ckpt_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-};
-
-std::string slurp(const fs::path &p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using gg::testing_support::TempDir;
+using gg::testing_support::slurp;
 
 // 300 stirred grains (tests/test_checkpoint_scenes.hpp), dry or with gas.
 Scene smallScene(bool gas) { return testing_scenes::stirred(gas); }

@@ -22,6 +22,7 @@
 #include "engine/io/checkpoint.hpp"
 #include "engine/io/scene_file.hpp"
 #include "tests/test_checkpoint_scenes.hpp"
+#include "tests/test_support.hpp"
 
 namespace gg {
 namespace {
@@ -29,22 +30,8 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string &name) {
-    path = fs::temp_directory_path() / ("gasgrain_ckpt_cli_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-};
-
-std::string slurp(const fs::path &p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using gg::testing_support::TempDir;
+using gg::testing_support::slurp;
 
 // `gasgrain ARGS` as a child process with stdout and stderr in files; exec'd directly (no shell), so
 // a signal sent to the pid reaches gasgrain itself.

@@ -14,48 +14,18 @@
 #include "engine/io/scene_file.hpp"
 #include "engine/io/series.hpp"
 #include "engine/io/snapshot.hpp"
+#include "tests/test_support.hpp"
 
 namespace gg {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string &name) {
-    path = fs::temp_directory_path() / ("gasgrain_cli_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-};
-
-std::string slurp(const fs::path &p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-struct Result {
-  int rc = -1;
-  std::string out, err;
-};
-
-// Runs `gasgrain ARGS` with the packing cache in `tmp`, capturing stdout and stderr.
-Result gasgrain(const std::string &args, const TempDir &tmp) {
-  const fs::path out = tmp.path / "stdout.txt", err = tmp.path / "stderr.txt";
-  const std::string cmd = "GASGRAIN_CACHE='" + (tmp.path / "cache").string() + "' '" GASGRAIN_CLI "' " + args + " >'" +
-                          out.string() + "' 2>'" + err.string() + "'";
-  const int status = std::system(cmd.c_str());
-  Result r;
-  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
-
-std::string q(const fs::path &p) { return "'" + p.string() + "'"; }
+using gg::testing_support::TempDir;
+using gg::testing_support::slurp;
+using gg::testing_support::gasgrain;
+using gg::testing_support::q;
+using Result = gg::testing_support::CliResult;
 
 const char *kTiny = " --set grains.count=50 --set time.end=0.002 --set output.snapshot_interval=0.001"
                     " --set output.frame_interval=0.001 --threads 2 ";

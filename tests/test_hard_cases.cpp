@@ -28,6 +28,7 @@
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
 #include "solvers/pressure/pressure_solver.hpp"
+#include "tests/test_support.hpp"
 
 namespace gg {
 namespace {
@@ -36,22 +37,8 @@ namespace fs = std::filesystem;
 
 // ---- helpers ------------------------------------------------------------------------------------
 
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string &name) {
-    path = fs::temp_directory_path() / ("gasgrain_hard_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-};
-
-std::string slurp(const fs::path &p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using gg::testing_support::TempDir;
+using gg::testing_support::slurp;
 
 bool finiteState(const World &w) {
   for (std::size_t i = 0; i < w.grains.size(); ++i)

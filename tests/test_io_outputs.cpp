@@ -18,21 +18,14 @@
 #include "engine/io/snapshot.hpp"
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
+#include "tests/test_support.hpp"
 
 namespace gg {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string &name) {
-    path = fs::temp_directory_path() / ("gasgrain_test_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-};
+using gg::testing_support::TempDir;
 
 std::vector<std::string> lines(const std::string &text) {
   std::vector<std::string> out;

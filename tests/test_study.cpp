@@ -13,47 +13,17 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include "tests/test_support.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string &name) {
-    path = fs::temp_directory_path() / ("gasgrain_study_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-};
-
-std::string slurp(const fs::path &p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-struct Result {
-  int rc = -1;
-  std::string out, err;
-};
-
-// Runs `gasgrain ARGS` with the packing cache in `tmp`, capturing stdout and stderr.
-Result gasgrain(const std::string &args, const TempDir &tmp) {
-  const fs::path out = tmp.path / "stdout.txt", err = tmp.path / "stderr.txt";
-  const std::string cmd = "GASGRAIN_CACHE='" + (tmp.path / "cache").string() + "' '" GASGRAIN_CLI "' " + args + " >'" +
-                          out.string() + "' 2>'" + err.string() + "'";
-  const int status = std::system(cmd.c_str());
-  Result r;
-  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
-
-std::string q(const fs::path &p) { return "'" + p.string() + "'"; }
+using gg::testing_support::TempDir;
+using gg::testing_support::slurp;
+using gg::testing_support::gasgrain;
+using gg::testing_support::q;
+using Result = gg::testing_support::CliResult;
 
 int count(const std::string &s, const std::string &what) {
   int n = 0;
