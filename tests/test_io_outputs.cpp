@@ -202,6 +202,20 @@ TEST(AtomicFile, FailedWriteLeavesTargetUntouched) {
   EXPECT_EQ(std::distance(fs::directory_iterator(dir.path), fs::directory_iterator()), 1);  // no temp left
 }
 
+// A write killed between the temporary file and the rename leaves "NAME.tmp.PID"; --resume removes
+// those and nothing else.
+TEST(AtomicFile, LeftoversOfKilledWritesAreRemovedAndNothingElse) {
+  TempDir dir("leftovers");
+  const std::vector<std::string> keep = {"frame_000001.png", "x.tmp", "x.tmp.", "x.tmp.12a", "tmp.42.png"};
+  const std::vector<std::string> gone = {"frame_000001.png.tmp.17120", "checkpoint.prev.tmp.7"};
+  for (const auto &n : keep) std::ofstream(dir.path / n) << "k";
+  for (const auto &n : gone) std::ofstream(dir.path / n) << "g";
+  EXPECT_EQ(removeAtomicLeftovers(dir.path), static_cast<int>(gone.size()));
+  for (const auto &n : keep) EXPECT_TRUE(fs::exists(dir.path / n)) << n;
+  for (const auto &n : gone) EXPECT_FALSE(fs::exists(dir.path / n)) << n;
+  EXPECT_EQ(removeAtomicLeftovers(dir.path / "missing"), 0);
+}
+
 TEST(RunDir, Rules) {
   TempDir dir("rundir");
   const fs::path run = dir.path / "run";

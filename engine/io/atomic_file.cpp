@@ -46,6 +46,20 @@ void writeTextAtomically(const std::filesystem::path &path, std::string_view tex
   });
 }
 
+int removeAtomicLeftovers(const std::filesystem::path &dir) {
+  int removed = 0;
+  std::error_code ec;
+  for (const auto &e : std::filesystem::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    const auto at = name.rfind(".tmp.");
+    if (at == std::string::npos || at + 5 == name.size()) continue;
+    if (name.find_first_not_of("0123456789", at + 5) != std::string::npos) continue;  // not ".tmp.PID"
+    std::error_code rm;
+    if (std::filesystem::remove(e.path(), rm)) ++removed;
+  }
+  return removed;
+}
+
 uint64_t fnv1a64(std::string_view bytes) {
   uint64_t h = 1469598103934665603ull;
   for (unsigned char c : bytes) {

@@ -14,6 +14,10 @@ namespace gg {
 void writeAtomically(const std::filesystem::path &path, const std::function<void(const std::filesystem::path &tmp)> &write);
 void writeTextAtomically(const std::filesystem::path &path, std::string_view text);
 
+// Removes the temporary files that writeAtomically leaves in `dir` (not below it) when the process
+// is killed mid-write ("NAME.tmp.PID"); the targets themselves are whole or absent. Returns how many.
+int removeAtomicLeftovers(const std::filesystem::path &dir);
+
 // FNV-1a 64-bit hash of bytes (scene texts in packing files).
 uint64_t fnv1a64(std::string_view bytes);
 

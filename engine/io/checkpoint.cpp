@@ -3,6 +3,8 @@
 // length and the checksum before it reads a field, and every count against the bytes left.
 #include "engine/io/checkpoint.hpp"
 
+#include <unistd.h>
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -339,7 +341,7 @@ void writeCheckpoint(const fs::path &file, const fs::path &prev, const World &w,
     // prev becomes the old checkpoint before the new one replaces it: link to a temporary name,
     // then rename over prev (both atomic), so a complete checkpoint exists at every moment.
     fs::path tmp = prev;
-    tmp += ".tmp";
+    tmp += ".tmp." + std::to_string(::getpid());  // the writeAtomically convention: removeAtomicLeftovers finds it
     std::error_code ec;
     fs::remove(tmp, ec);
     fs::create_hard_link(file, tmp, ec);

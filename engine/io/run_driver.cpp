@@ -127,10 +127,9 @@ void RunDriver::start() {
   if (resumed_) {
     // Rows after the checkpoint are cut off; the gas-mass reference stays the one of t = 0.
     series_ = std::make_unique<SeriesWriter>(paths_.series(), w_.gas != nullptr, resume_series_bytes_, st_.series_rows);
-    // Temporary files of a checkpoint write that was killed.
-    std::error_code ec;
-    for (const auto &e : std::filesystem::directory_iterator(checkpointPath().parent_path(), ec))
-      if (e.path().filename().string().find(".tmp") != std::string::npos) std::filesystem::remove(e.path(), ec);
+    // Temporary files of writes that were killed (checkpoint, scene, snapshot or frame).
+    for (const std::filesystem::path &d : {paths_.dir, paths_.snapshots(), paths_.frames(), checkpointPath().parent_path()})
+      removeAtomicLeftovers(d);
   } else {
     series_ = std::make_unique<SeriesWriter>(paths_.series(), w_.gas != nullptr);
     if (w_.gas) st_.gas_mass0 = w_.gas->gasMass();
