@@ -13,6 +13,7 @@
 #include "engine/io/scene_file.hpp"
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
+#include "tests/test_support.hpp"
 
 namespace gg {
 namespace {
@@ -20,15 +21,7 @@ namespace {
 namespace fs = std::filesystem;
 
 // A fresh directory per test, removed afterwards.
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string &name) {
-    path = fs::temp_directory_path() / ("gasgrain_test_" + std::to_string(::getpid()) + "_" + name);
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-};
+using gg::testing_support::TempDir;
 
 Packing samplePacking(std::size_t n, bool velocity) {
   Packing p;
