@@ -27,8 +27,8 @@ std::string clockText(double seconds) {
 }
 
 constexpr int kWarnFirst = 3;           // incidents reported one by one
-constexpr double kWarnEverySeconds = 10;
-constexpr double kLargeStepFraction = 0.1;  // displacement per step, of the mean diameter, that is warned about  // then at most one line per this many wall seconds
+constexpr double kWarnEverySeconds = 10;   // then at most one line per this many wall seconds
+constexpr double kLargeStepFraction = 0.1;  // displacement per step, of the mean diameter, that is warned about
 }  // namespace
 
 const char *runEndName(RunEnd e) {
@@ -118,6 +118,11 @@ RunDriver::RunDriver(World world, const std::filesystem::path &dir, RunOptions o
 
 RunDriver::~RunDriver() = default;
 
+void RunDriver::warn(Reporter &r, const std::string &detail) {
+  const std::string line = r.record(w_.step, w_.t, detail);
+  if (!line.empty() && opts_.log) { clearProgress(); *opts_.log << line << "\n" << std::flush; }
+}
+
 void RunDriver::start() {
   t_start_ = Clock::now();
   t_checkpoint_ = t_start_;
@@ -166,17 +171,14 @@ bool RunDriver::advance() {
   // MODEL §6: a grain should move <= 2-4 % of d per step; well beyond that the contact and
   // coupling errors grow without any solver failing, so say so (no stop: the results may still do).
   if (prof.max_displacement > kLargeStepFraction * w_.d_mean) {
-    const std::string line = large_step_reporter_->record(
-        w_.step, w_.t, fmt::format(": the fastest grain moved {:.3g} m = {:.1f} % of the mean diameter in one step "
-                                   "(h = {:.3g} s; MODEL §6 asks for <= 2-4 %, lower time.h)",
-                                   prof.max_displacement, 100.0 * prof.max_displacement / w_.d_mean, w_.scene.time.h));
-    if (!line.empty() && opts_.log) { clearProgress(); *opts_.log << line << "\n" << std::flush; }
+    warn(*large_step_reporter_,
+         fmt::format(": the fastest grain moved {:.3g} m = {:.1f} % of the mean diameter in one step "
+                     "(h = {:.3g} s; MODEL §6 asks for <= 2-4 %, lower time.h)",
+                     prof.max_displacement, 100.0 * prof.max_displacement / w_.d_mean, w_.scene.time.h));
   }
   if (!prof.contacts_converged) {
-    const std::string line = cap_reporter_->record(
-        w_.step, w_.t, fmt::format(" ({} sweeps, residual {:.3g} > tolerance {:.3g})", prof.sweeps, prof.residual,
-                                   w_.scene.contacts.tolerance));
-    if (!line.empty() && opts_.log) { clearProgress(); *opts_.log << line << "\n" << std::flush; }
+    warn(*cap_reporter_, fmt::format(" ({} sweeps, residual {:.3g} > tolerance {:.3g})", prof.sweeps, prof.residual,
+                                     w_.scene.contacts.tolerance));
     if (w_.scene.contacts.stop_on_cap && !stop) {
       stop = true;
       end(RunEnd::StoppedOnCap, fmt::format("the contact solve hit the sweep cap at step {}, t = {:.9g} s, and "
@@ -184,9 +186,7 @@ bool RunDriver::advance() {
     }
   }
   if (!prof.pressure_ok) {
-    const std::string line = pressure_reporter_->record(
-        w_.step, w_.t, prof.pressure_message.empty() ? std::string() : ": " + prof.pressure_message);
-    if (!line.empty() && opts_.log) { clearProgress(); *opts_.log << line << "\n" << std::flush; }
+    warn(*pressure_reporter_, prof.pressure_message.empty() ? std::string() : ": " + prof.pressure_message);
     if (w_.scene.gas.stop_on_failure && !stop) {
       stop = true;
       end(RunEnd::StoppedOnPressureFailure, fmt::format("the pressure solve failed at step {}, t = {:.9g} s, and "

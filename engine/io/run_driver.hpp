@@ -138,6 +138,7 @@ class RunDriver {
   void writeOutputs(bool last);
   void progressLine(bool force);
   void clearProgress();
+  void warn(Reporter &r, const std::string &detail);  // counts an incident; prints it unless rate-limited
   void end(RunEnd why, std::string reason);
   std::string summaryText() const;
 
