@@ -69,25 +69,34 @@ TEST(Contacts, FreeFallMatchesTheSchemeExactly) {
   EXPECT_DOUBLE_EQ(w.t, n * h);
 }
 
-// A static pile: 2 100 equal discs in a triangular stacking between walls that fit the even rows
-// exactly (even rows 21 discs touching wall to wall, odd rows 20 in the grooves), dropped from a
-// 1e-6 d gap per layer and settled. Frictionless discs can only be static in such a stacking or a
-// jammed one; a deposited random pile of frictionless discs keeps rearranging for tenths of a second.
-World staticPile(ContactSolverKind solver = ContactSolverKind::Coloured) {
+// A static pile of equal discs in a triangular stacking between walls that fit the even rows
+// exactly (even rows `across` discs touching wall to wall, odd rows one fewer in the grooves),
+// dropped from a 1e-6 d gap per layer and settled for 200 steps (2 ms). Frictionless discs can only
+// be static in such a stacking or a jammed one; a deposited random pile of frictionless discs keeps
+// rearranging for tenths of a second.
+struct PileShape {
+  int across = 21, rows = 102;                  // 2 100 grains, 102 layers
+  double tolerance = 1e-4, relaxation = 1.8;    // the scene defaults
+  int max_sweeps = 2000;
+};
+
+World staticPile(PileShape shape = {}, ContactSolverKind solver = ContactSolverKind::Coloured) {
   const double d = 140e-6, gap = 1e-6 * d;
-  const int across = 21, rows = 102;
   Scene s;
-  s.cell = {across * d, rows * d};
+  s.cell = {shape.across * d, shape.rows * d};
   s.grains.source = GrainSource::List;
   s.grains.d_min = s.grains.d_max = d;
   s.contacts.solver = solver;
   s.contacts.restitution = 0.5;
+  s.contacts.tolerance = shape.tolerance;
+  s.contacts.relaxation = shape.relaxation;
+  s.contacts.max_sweeps = shape.max_sweeps;
   const double dy = d * std::sqrt(3.0) / 2 + gap;
-  for (int r = 0; r < rows; ++r)
-    for (int k = 0; k < across - r % 2; ++k)
+  for (int r = 0; r < shape.rows; ++r)
+    for (int k = 0; k < shape.across - r % 2; ++k)
       s.grains.list.push_back({(k + 0.5 + 0.5 * (r % 2)) * d, d / 2 + gap + r * dy, d});
   World w = makeWorld(s, generateGrains(s));
-  for (int k = 0; k < 200; ++k) step(w);  // 2 ms: the gaps (~1e-4 d in all) close and the pile comes to rest
+  for (int k = 0; k < 200; ++k) step(w);  // the gaps (~1e-4 d in all) close and the pile comes to rest
   return w;
 }
 
@@ -102,26 +111,45 @@ TEST(Contacts, StaticPileStaysAtRest) {
   EXPECT_LT(o.max_speed, 0.1 * w.scene.gravity.g * w.scene.time.h);
 }
 
-// Issue 2 asks for wall reactions = weight within 1e-6. Momentum balance makes the reaction
-// averaged over N steps exact up to sum m dv / (N h): the pile's residual motion. Measured on this
-// pile: 1.0e-5 (200 steps, beta 0.2, tol 1e-4), 8.5e-5 (beta 0), -3.1e-5 (tol 1e-6): Gauss-Seidel
-// does not bring a 100-layer hyperstatic pile to rest to 1e-6 within the sweep cap. Disabled until
-// a faster-converging solver lands; run with --gtest_also_run_disabled_tests.
-TEST(Contacts, DISABLED_StaticPileWallReactionsCarryTheWeight) {
-  World w = staticPile();
+// Momentum balance of one step: the wall impulses equal M g h minus the pile's momentum change, so
+// the reactions carry the weight to 1e-6 only if the pile is at rest to ~1e-6 g h in every step,
+// i.e. the solve converges far below the default tolerance. Two choices make that reachable:
+// - a wide, low pile (2 010 grains in 20 layers): Gauss-Seidel moves a load about one layer per
+//   sweep, so sweeps per decade grow with the square of the height (21 x 102 at tol 1e-7 hit a
+//   100 000-sweep cap for the first 10 steps);
+// - no over-relaxation: on this pile at tol 1e-8 projected SOR with w = 1.5 and 1.8 hit a 5 000-
+//   sweep cap in every step and left it moving at 1e-5 relative (HARD_CASES.md, Findings), w = 1
+//   converges in <= ~600 sweeps.
+// Measured at tol 1e-8: per-step reaction within 4.9e-7 of the weight, mean 9.5e-10.
+TEST(Contacts, StaticPileWallReactionsCarryTheWeight) {
+  World w = staticPile({.across = 101, .rows = 20, .tolerance = 1e-8, .relaxation = 1.0, .max_sweeps = 100000});
   double weight = 0;
   for (std::size_t i = 0; i < w.grains.size(); ++i) weight += w.grains.mass(i) * w.scene.gravity.g;
   const int n = 200;
   Vec2 sum{};
+  double worst_y = 0, worst_x = 0;
+  int max_sweeps = 0;
   for (int k = 0; k < n; ++k) {
     step(w);
-    sum += wallReaction(w);
+    const Vec2 r = wallReaction(w);
+    sum += r;
+    worst_y = std::max(worst_y, std::abs(r.y / weight - 1));
+    worst_x = std::max(worst_x, std::abs(r.x / weight));
+    max_sweeps = std::max(max_sweeps, w.profile.sweeps);
   }
-  const Vec2 reaction = (1.0 / n) * sum;
-  std::printf("pile: weight %.9e N, mean wall reaction y %.9e N (rel. diff %.2e), x %.2e N\n", weight, reaction.y,
-              reaction.y / weight - 1, reaction.x);
-  EXPECT_NEAR(reaction.y / weight, 1.0, 1e-6);
-  EXPECT_NEAR(reaction.x / weight, 0.0, 1e-6);
+  const Vec2 mean = (1.0 / n) * sum;
+  const Observables o = observe(w);
+  std::printf("pile: %zu grains, weight %.9e N, over %d steps: mean reaction y %.9e N (rel. diff %.2e), worst step "
+              "%.2e; x: mean %.2e, worst step %.2e of the weight; max overlap %.2e d, sweeps <= %d\n",
+              o.n_grains, weight, n, mean.y, mean.y / weight - 1, worst_y, mean.x / weight, worst_x, o.max_overlap / w.d_mean,
+              max_sweeps);
+  EXPECT_GE(o.n_grains, 2000u);
+  EXPECT_LT(o.max_overlap, 1e-3 * w.d_mean);
+  EXPECT_LT(worst_y, 1e-6);  // every step, not only on average
+  EXPECT_NEAR(mean.y / weight, 1.0, 1e-6);
+  // Sideways the two walls' large opposite pushes cancel: the sum sloshes by a few 1e-6 of the
+  // weight from step to step (2.7e-6 measured) and averages out.
+  EXPECT_NEAR(mean.x / weight, 0.0, 1e-6);
 }
 
 // A deposited heap of 600 grains after 200 steps of settling: impacts and load-bearing networks.
