@@ -36,7 +36,7 @@
 
 #include "bench/bench_common.hpp"
 #include "engine/setup.hpp"
-#include "solvers/contact/gauss_seidel.hpp"
+#include "solvers/contact/contact_solver.hpp"
 
 namespace {
 

@@ -73,7 +73,7 @@ struct WallSettings {
   bool enabled = true;            // the four walls of the closed cell
 };
 
-enum class ContactSolverKind { Sequential, Coloured, Strip };
+enum class ContactSolverKind { Sequential, Coloured, Strip, Jacobi, Apgd };
 
 struct ContactSettings {
   bool enabled = true;
@@ -83,6 +83,7 @@ struct ContactSettings {
   ContactSolverKind solver = ContactSolverKind::Coloured;
   // Over-relaxation factor of the projected GS update (-), 0 < w < 2. 1.8: on flip-small 1.8 took
   // half the wall time of 1.0 (200 steps, same tolerance); the fixed point does not depend on it.
+  // jacobi: the factor on the mass-split step (converges for 0 < w < 2); apgd: not used.
   double relaxation = 1.8;
   double margin = 0.05;           // candidate gap margin delta, as a fraction of d_max (-)
   // Activation [MODEL §6]: with `predictive` every candidate pair within the margin is a row (open

@@ -24,6 +24,8 @@ World makeWorld(const Scene &scene, Grains grains) {
     case ContactSolverKind::Sequential: w.contacts.solver = SequentialGS{}; break;
     case ContactSolverKind::Coloured: w.contacts.solver = ColouredGS{}; break;
     case ContactSolverKind::Strip: w.contacts.solver = StripGS{}; break;
+    case ContactSolverKind::Jacobi: w.contacts.solver = JacobiSolver{}; break;
+    case ContactSolverKind::Apgd: w.contacts.solver = ApgdSolver{}; break;
   }
   if (scene.gas.enabled) w.gas = std::make_unique<GasPhase>(scene.gas, scene.cell, w.grains);
   w.pipeline = composeStep(scene);

@@ -12,7 +12,7 @@
 #include "engine/gas/gas_phase.hpp"
 #include "engine/grains.hpp"
 #include "engine/scene.hpp"
-#include "solvers/contact/gauss_seidel.hpp"
+#include "solvers/contact/contact_solver.hpp"
 
 namespace gg {
 

@@ -160,7 +160,9 @@ constexpr EnumName<PackingTransform> kTransformNames[] = {{PackingTransform::Non
                                                          {PackingTransform::FlipTrim, "flip-trim"}};
 constexpr EnumName<ContactSolverKind> kContactSolverNames[] = {{ContactSolverKind::Sequential, "sequential"},
                                                               {ContactSolverKind::Coloured, "coloured"},
-                                                              {ContactSolverKind::Strip, "strip"}};
+                                                              {ContactSolverKind::Strip, "strip"},
+                                                              {ContactSolverKind::Jacobi, "jacobi"},
+                                                              {ContactSolverKind::Apgd, "apgd"}};
 constexpr EnumName<PressureSolverKind> kPressureSolverNames[] = {{PressureSolverKind::Cholmod, "cholmod"},
                                                                 {PressureSolverKind::Umfpack, "umfpack"},
                                                                 {PressureSolverKind::Cg, "cg"},

@@ -1,13 +1,16 @@
 #pragma once
 // Projected Gauss-Seidel for frictionless contacts with Newton restitution [MODEL §6].
-// Two solvers behind one interface (a std::variant chosen at scene load, no virtual call per row):
+// The Gauss-Seidel solvers behind the common interface (the std::variant ContactSolver of
+// contact_solver.hpp, chosen at scene load, no virtual call per row; Jacobi and APGD are in
+// jacobi_apgd.hpp):
 //  - SequentialGS: the reference, rows in detection order, one thread;
 //  - ColouredGS: rows in colour order; each colour is a parallel loop (its rows share no grain),
 //    the overflow colour runs serially. Work is cut into chunks whose bounds depend only on the
 //    row count, residual sums are merged in chunk order: the result is bit-identical for any
 //    number of workers.
 #include <span>
-#include <variant>
+#include <utility>
+#include <vector>
 
 #include "engine/contacts.hpp"
 
@@ -99,7 +102,5 @@ class StripGS {
  private:
   std::vector<double> partial_;
 };
-
-using ContactSolver = std::variant<SequentialGS, ColouredGS, StripGS>;
 
 }  // namespace gg
