@@ -7,6 +7,7 @@
 #include <set>
 
 #include "engine/setup.hpp"
+#include "engine/workers.hpp"
 #include "engine/world.hpp"
 
 namespace gg {
@@ -54,6 +55,34 @@ TEST_P(Restitution, HeadOnPairLeavesAtEv) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Contacts, Restitution, ::testing::Values(0.0, 0.5, 1.0));
+
+// The whole-vector solvers reproduce the exact impacts too. One row: Jacobi's error shrinks by
+// |1 - omega| = 0.8 per sweep (mass-split step = w_inv for one row), APGD's first step t = 1/L_0
+// with L_0 = N is exact. The float rows bound the agreement as for Gauss-Seidel.
+class WholeVectorRestitution : public ::testing::TestWithParam<ContactSolverKind> {};
+
+TEST_P(WholeVectorRestitution, HeadOnPairAndDiscOnWallLeaveAtEv) {
+  const double v = 0.2, d = 140e-6;
+  for (double e : {0.0, 0.5, 1.0}) {
+    Scene s = listScene(e);
+    s.contacts.solver = GetParam();
+    World pair = worldFor(s, {{1e-3 - d / 2, 1e-3, d, v, 0}, {1e-3 + d / 2, 1e-3, d, -v, 0}});
+    step(pair);
+    ASSERT_EQ(pair.contacts.rows.size(), 1u);
+    EXPECT_NEAR(pair.grains.v[0].x, -e * v, kFloatRows * v) << "e = " << e;
+    EXPECT_NEAR(pair.grains.v[1].x, e * v, kFloatRows * v) << "e = " << e;
+    EXPECT_NEAR(pair.grains.v[0].x + pair.grains.v[1].x, 0.0, 1e-15) << "e = " << e;
+    EXPECT_TRUE(pair.profile.contacts_converged);
+    World wall = worldFor(s, {{1e-3, d / 2, d, 0.0, -v}});
+    step(wall);
+    EXPECT_NEAR(wall.grains.v[0].y, e * v, kFloatRows * v) << "e = " << e;
+    EXPECT_EQ(wall.grains.v[0].x, 0.0);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Contacts, WholeVectorRestitution,
+                         ::testing::Values(ContactSolverKind::Jacobi, ContactSolverKind::Apgd),
+                         [](const auto &info) { return info.param == ContactSolverKind::Jacobi ? "jacobi" : "apgd"; });
 
 TEST(Contacts, FreeFallMatchesTheSchemeExactly) {
   Scene s = listScene(0.5, true);
@@ -192,6 +221,57 @@ TEST(Contacts, SolversAgree) {
   }
 }
 
+// Jacobi and APGD against sequential GS from the same state, one step, on the observables the study
+// reads: the wall reaction (the total momentum the walls take, fixed by the unique v even where the
+// impulses of a hyperstatic heap are not), the kinetic energy, the velocities, and the overlap after
+// the step. All three run to tolerance 1e-10 on the relative impulse change. Measured: Jacobi 3e-8
+// (wall reaction) .. 1e-12 (KE) relative, APGD 2e-10 .. 2e-14, overlaps within 1e-13 d (of 2.9e-8 d):
+// the limits (1e-6 relative, 1e-10 d) leave a factor >= 30 for other compilers and machines, and a
+// solver with a wrong sign, a missed row or a non-converged solve misses them by orders of magnitude.
+TEST(Contacts, WholeVectorSolversAgreeWithSequential) {
+  const World start = settlingHeap();
+  struct Result {
+    ContactSolverKind kind;
+    World w;
+  };
+  std::vector<Result> res;
+  for (ContactSolverKind kind : {ContactSolverKind::Sequential, ContactSolverKind::Jacobi, ContactSolverKind::Apgd}) {
+    Scene s = start.scene;
+    s.contacts.solver = kind;
+    s.contacts.tolerance = 1e-10;
+    s.contacts.max_sweeps = 200000;
+    World w = makeWorld(s, start.grains);
+    w.t = start.t;
+    w.step = start.step;
+    w.contacts.warm = start.contacts.warm;
+    step(w);
+    res.push_back({kind, std::move(w)});
+  }
+  const World &ref = res[0].w;
+  const Vec2 r0 = wallReaction(ref);
+  const Observables o0 = observe(ref);
+  double vscale = 0;
+  for (const Vec2 &v : ref.grains.v) vscale = std::max(vscale, norm(v));
+  for (std::size_t k = 1; k < res.size(); ++k) {
+    const World &w = res[k].w;
+    const Vec2 r = wallReaction(w);
+    const Observables o = observe(w);
+    double dv = 0;
+    for (std::size_t i = 0; i < w.grains.size(); ++i) dv = std::max(dv, norm(w.grains.v[i] - ref.grains.v[i]));
+    std::printf("%s vs sequential, 1 step: %d sweeps (sequential %d), converged %d; wall reaction (%.9e, %.9e) N vs "
+                "(%.9e, %.9e) N; KE rel. diff %.2e; max |dv| %.2e m/s (of %.2e); max overlap %.6e / %.6e d\n",
+                k == 1 ? "jacobi" : "apgd", o.sweeps, o0.sweeps, w.profile.contacts_converged, r.x, r.y, r0.x, r0.y,
+                o.kinetic_energy / o0.kinetic_energy - 1, dv, vscale, o.max_overlap / start.d_mean,
+                o0.max_overlap / start.d_mean);
+    EXPECT_TRUE(w.profile.contacts_converged);
+    EXPECT_NEAR(r.x, r0.x, 1e-6 * norm(r0));
+    EXPECT_NEAR(r.y, r0.y, 1e-6 * norm(r0));
+    EXPECT_NEAR(o.kinetic_energy / o0.kinetic_energy, 1.0, 1e-6);
+    EXPECT_LT(dv, 1e-6 * vscale);
+    EXPECT_NEAR(o.max_overlap, o0.max_overlap, 1e-10 * start.d_mean);
+  }
+}
+
 uint64_t hashAfterSteps(int threads) {
   tbb::task_arena arena(threads);
   uint64_t h = 0;
@@ -212,6 +292,50 @@ TEST(Contacts, StateHashRepeatsBitIdentically) {
   const uint64_t first = hashAfterSteps(2);
   EXPECT_EQ(first, hashAfterSteps(2));
   EXPECT_EQ(first, hashAfterSteps(1)) << "colouring and reductions must not depend on the worker count";
+}
+
+// Jacobi and APGD: rows in fixed chunks, velocities gathered per grain in row order, sums merged in
+// chunk order. A deposited heap (rows from the first step, ~2 000 of them: several chunks of rows and
+// of grains), 100 steps, reordered every 20.
+struct HeapRun {
+  uint64_t hash = 0;
+  long sweeps = 0;
+  std::size_t rows = 0;
+};
+
+HeapRun heapRun(int workers, ContactSolverKind solver) {
+  return withWorkers(workers, [&] {
+    Scene s;
+    s.cell = {4e-3, 6e-3};
+    s.grains.source = GrainSource::Deposit;
+    s.grains.count = 800;
+    s.contacts.reorder_interval = 20;
+    s.contacts.solver = solver;
+    World w = makeWorld(s, generateGrains(s));
+    HeapRun r;
+    for (int k = 0; k < 100; ++k) {
+      step(w);
+      r.sweeps += w.profile.sweeps;
+    }
+    r.rows = w.contacts.rows.size();
+    r.hash = stateHash(w);
+    return r;
+  });
+}
+
+TEST(Contacts, WholeVectorSolversAreBitIdenticalFor1And2Workers) {
+  for (ContactSolverKind kind : {ContactSolverKind::Jacobi, ContactSolverKind::Apgd}) {
+    const char *name = kind == ContactSolverKind::Jacobi ? "jacobi" : "apgd";
+    const HeapRun two = heapRun(2, kind), one = heapRun(1, kind);
+    std::printf("%s: 800 grains, 100 steps, %ld sweeps, %zu rows at the end, state hash %#018llx (1 worker) "
+                "%#018llx (2 workers)\n", name, two.sweeps, two.rows, static_cast<unsigned long long>(one.hash),
+                static_cast<unsigned long long>(two.hash));
+    EXPECT_GT(two.rows, 1000u);
+    EXPECT_GT(two.sweeps, 1000);
+    EXPECT_EQ(two.hash, one.hash) << name;
+    EXPECT_EQ(two.sweeps, one.sweeps) << name;
+    EXPECT_NE(two.hash, heapRun(2, ContactSolverKind::Coloured).hash) << name << " ran the coloured solver?";
+  }
 }
 
 }  // namespace

@@ -3,8 +3,8 @@
 // exactly that many threads (and a global_control that lets the arena have them, even on a machine
 // with fewer cores), so the parallel loops really are split differently. The scene has everything
 // that could depend on scheduling: contact detection over strips, colouring or bands, the parallel
-// Gauss-Seidel sweeps and their residual sums, spatial reordering, the CIC scatter in bands, the
-// pressure assembly and solve, the pressure force.
+// Gauss-Seidel sweeps and their residual sums, the Jacobi and APGD row and grain passes, spatial
+// reordering, the CIC scatter in bands, the pressure assembly and solve, the pressure force.
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
@@ -138,7 +138,9 @@ TEST_P(Determinism, SameStateHashFor1To4Workers) {
 INSTANTIATE_TEST_SUITE_P(Solvers, Determinism,
                          ::testing::Values(Case{"coloured_cholmod", ContactSolverKind::Coloured, PressureSolverKind::Cholmod},
                                            Case{"strip_cg_lagged", ContactSolverKind::Strip, PressureSolverKind::CgLagged},
-                                           Case{"coloured_cg", ContactSolverKind::Coloured, PressureSolverKind::Cg}),
+                                           Case{"coloured_cg", ContactSolverKind::Coloured, PressureSolverKind::Cg},
+                                           Case{"jacobi_cholmod", ContactSolverKind::Jacobi, PressureSolverKind::Cholmod},
+                                           Case{"apgd_cg_lagged", ContactSolverKind::Apgd, PressureSolverKind::CgLagged}),
                          [](const auto &param_info) { return std::string(param_info.param.name); });
 
 }  // namespace
