@@ -107,6 +107,8 @@ void solvers(Builder &b, const StudyOptions &o) {
   b.add("contact-coloured-1w", "contact solver", "coloured GS, 1 worker", scene, {"contacts.solver=coloured"}, 1);
   b.add("contact-coloured-2w", "contact solver", "coloured GS, 2 workers", scene, {"contacts.solver=coloured"}, 2);
   b.add("contact-strip", "contact solver", "strip GS", scene, {"contacts.solver=strip"});
+  b.add("contact-jacobi", "contact solver", "relaxed Jacobi", scene, {"contacts.solver=jacobi"});
+  b.add("contact-apgd", "contact solver", "APGD (Nesterov)", scene, {"contacts.solver=apgd"});
   for (const char *w : {"1.0", "1.5", "1.8"}) {
     StudyMember &m = b.add(fmt::format("relax-{}", w), "over-relaxation", fmt::format("coloured GS, w = {}", w), scene,
                            {"contacts.solver=coloured", fmt::format("contacts.relaxation={}", w)});
