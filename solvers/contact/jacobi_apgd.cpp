@@ -183,12 +183,22 @@ ContactSolveStats ApgdSolver::solve(std::span<ContactRow> rows, const Colouring 
     return chunked<1>(ng, partial_, [&](std::size_t b, std::size_t e, double *sum) {
       double s2 = 0;
       for (std::size_t k = b; k < e; ++k) {
-        const Vec2 s = gatherImpulse(csr, rp, static_cast<uint32_t>(k), [&](uint32_t q) { return p[q]; });
-        out[k] = {vf[k].x + im[k] * s.x, vf[k].y + im[k] * s.y};
-        if (yv) {
-          const Vec2 ds = gatherImpulse(csr, rp, static_cast<uint32_t>(k), [&](uint32_t q) { return p[q] - yv[q]; });
-          s2 += im[k] * (ds.x * ds.x + ds.y * ds.y);  // m |M^-1 ds|^2
+        double sx = 0, sy = 0, dx = 0, dy = 0;  // (J^T p)_k and (J^T (p - y))_k in one pass over the rows
+        for (uint32_t q = csr.start[k]; q < csr.start[k + 1]; ++q) {
+          const uint32_t ri = csr.row[q];
+          const ContactRow &r = rp[ri];
+          const bool is_i = r.i == static_cast<int32_t>(k);
+          const double a = is_i ? -p[ri] : p[ri];
+          sx += a * r.nx;
+          sy += a * r.ny;
+          if (yv) {
+            const double c = is_i ? yv[ri] - p[ri] : p[ri] - yv[ri];
+            dx += c * r.nx;
+            dy += c * r.ny;
+          }
         }
+        out[k] = {vf[k].x + im[k] * sx, vf[k].y + im[k] * sy};
+        s2 += im[k] * (dx * dx + dy * dy);  // m |M^-1 J^T (p - y)|^2
       }
       sum[0] = s2;
     })[0];
