@@ -10,7 +10,9 @@
 //   BM_ContactSweep/<solver>/<workers>   one Gauss-Seidel sweep over all rows: sequential (1 worker
 //                                        only), coloured, strip; 1 or 2 TBB workers
 //   BM_ContactSolve/<solver>/<cold|warm> the whole solve to tolerance 1e-4 from v^n + h g, impulses
-//                                        zero (cold) or of the previous step (warm); 2 workers
+//                                        zero (cold) or of the previous step (warm); 2 workers;
+//                                        also jacobi and apgd (an APGD "sweep" is one iteration:
+//                                        two row passes and a grain pass, plus backtracking)
 //   BM_SweepFloor/<workers>              the same solveRow arithmetic on the same rows (detection
 //                                        order), no colours, no barriers: worker k sweeps its
 //                                        contiguous 1/workers of the rows on a private velocity copy
@@ -141,12 +143,15 @@ const ContactFixture *fixture(std::string &error) {
   return f.get();
 }
 
-enum class SolverKind { Sequential, Coloured, Strip };
+// Jacobi and APGD: whole solves only (BM_ContactSolve); their iteration is not a GS sweep.
+enum class SolverKind { Sequential, Coloured, Strip, Jacobi, Apgd };
 const char *solverName(SolverKind k) {
   switch (k) {
     case SolverKind::Sequential: return "sequential";
     case SolverKind::Coloured: return "coloured";
     case SolverKind::Strip: return "strip";
+    case SolverKind::Jacobi: return "jacobi";
+    case SolverKind::Apgd: return "apgd";
   }
   return "?";
 }
@@ -213,6 +218,8 @@ void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers) {
         }
         case SolverKind::Coloured: sums = coloured.sweep(rows, f->colouring, v, im, omega); break;
         case SolverKind::Strip: sums = strip.sweep(rows, f->bands, v, im, omega); break;
+        case SolverKind::Jacobi:
+        case SolverKind::Apgd: break;  // not registered
       }
     });
     benchmark::DoNotOptimize(sums);
@@ -248,6 +255,8 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
     case SolverKind::Sequential: solver = SequentialGS{}; break;
     case SolverKind::Coloured: solver = ColouredGS{}; break;
     case SolverKind::Strip: solver = StripGS{}; break;
+    case SolverKind::Jacobi: solver = JacobiSolver{}; break;
+    case SolverKind::Apgd: solver = ApgdSolver{}; break;
   }
   Stopwatch sw;
   ContactSolveStats st;
@@ -362,7 +371,7 @@ const bool registered = [] {
   for (int w : {1, 2})
     RegisterBenchmark(fmt::format("BM_SweepFloorBranchless/{}", w).c_str(), BM_SweepFloor<solveRowBranchless>, w)
         ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
-  for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip})
+  for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip, SolverKind::Jacobi, SolverKind::Apgd})
     for (bool warm : {false, true})
       RegisterBenchmark(fmt::format("BM_ContactSolve/{}/{}", solverName(k), warm ? "warm" : "cold").c_str(),
                         BM_ContactSolve, k, warm)
