@@ -176,9 +176,9 @@ ContactSolveStats ApgdSolver::solve(std::span<ContactRow> rows, const Colouring 
   }
   double L = L0, t = 1.0 / L, theta = 1.0;
 
-  // v(p) for the row values p: v_free + M^-1 J^T p. Also returns sum_k m_k |v(p) - vref_k|^2 =
-  // (p - y)^T N (p - y) when vref = v(y): the exact quadratic term of the backtracking test, taken
-  // from the impulse difference directly (no cancellation of f(p) - f(y)).
+  // v(p) for the row values p: v_free + M^-1 J^T p, gathered from scratch. With yv = y it also
+  // returns sum_k m_k |M^-1 J^T (p - y)|_k^2 = (p - y)^T N (p - y): the exact quadratic term of the
+  // backtracking test, from the impulse difference directly (no cancellation of f(p) - f(y)).
   auto velocities = [&](const double *p, const double *yv, Vec2 *out) {
     return chunked<1>(ng, partial_, [&](std::size_t b, std::size_t e, double *sum) {
       double s2 = 0;
