@@ -82,7 +82,7 @@ TEST_P(WholeVectorRestitution, HeadOnPairAndDiscOnWallLeaveAtEv) {
 
 INSTANTIATE_TEST_SUITE_P(Contacts, WholeVectorRestitution,
                          ::testing::Values(ContactSolverKind::Jacobi, ContactSolverKind::Apgd),
-                         [](const auto &info) { return info.param == ContactSolverKind::Jacobi ? "jacobi" : "apgd"; });
+                         [](const auto &p) { return p.param == ContactSolverKind::Jacobi ? "jacobi" : "apgd"; });
 
 TEST(Contacts, FreeFallMatchesTheSchemeExactly) {
   Scene s = listScene(0.5, true);
@@ -201,7 +201,9 @@ TEST(Contacts, ColouringIsValid) {
     std::set<int32_t> seen;
     for (uint32_t r = col.begin[k]; r < col.begin[k + 1]; ++r) {
       EXPECT_TRUE(seen.insert(c.rows[r].i).second) << "colour " << k << " shares grain " << c.rows[r].i;
-      if (c.rows[r].j >= 0) EXPECT_TRUE(seen.insert(c.rows[r].j).second) << "colour " << k << " shares grain " << c.rows[r].j;
+      if (c.rows[r].j >= 0) {
+        EXPECT_TRUE(seen.insert(c.rows[r].j).second) << "colour " << k << " shares grain " << c.rows[r].j;
+      }
     }
   }
   EXPECT_EQ(col.begin.back(), c.rows.size());
