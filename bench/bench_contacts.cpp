@@ -170,11 +170,12 @@ void BM_Detect(benchmark::State &state, int workers) {
   CellList cells;
   std::vector<ContactRow> rows;
   std::vector<uint32_t> strips;
+  DetectScratch scratch;  // kept across iterations, as the step keeps it
   Stopwatch sw;
   for (auto _ : state) {
     sw.time(state, [&] {
       binGrains(w.grains, w.scene.cell, f->side, cells);
-      detectContacts(w.grains, cells, f->detect, w.contacts.warm, rows, &strips);
+      detectContacts(w.grains, cells, f->detect, w.contacts.warm, rows, &strips, &scratch);
     });
     benchmark::DoNotOptimize(rows.data());
   }

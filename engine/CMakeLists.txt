@@ -8,6 +8,9 @@ target_link_libraries(gasgrain_engine
   PUBLIC TBB::tbb Eigen3::Eigen SuiteSparse::SuiteSparse fmt::fmt
   PRIVATE gasgrain_warnings tomlplusplus::tomlplusplus HDF5::HDF5 PNG::PNG)
 target_compile_definitions(gasgrain_engine PUBLIC EIGEN_DONT_PARALLELIZE)
+# Nothing reads errno: without it std::sqrt is one instruction, with no branch to a libm call for a
+# negative argument (the contact detection's inner loop). Results are unchanged.
+target_compile_options(gasgrain_engine PRIVATE -fno-math-errno)
 
 # Built-in scenes: scenes/*.toml embedded as raw string literals in a generated source.
 file(GLOB builtin_scene_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scenes/*.toml)

@@ -131,22 +131,28 @@ constexpr int kRowsPerStrip = 2;
 }  // namespace
 
 void detectContacts(const Grains &g, const CellList &c, const DetectParams &prm, const WarmStart &warm,
-                    std::vector<ContactRow> &rows, std::vector<uint32_t> *strip_begin) {
+                    std::vector<ContactRow> &rows, std::vector<uint32_t> *strip_begin, DetectScratch *scratch) {
   const RowMaker make{g, prm, warm, 1.0 / prm.h};
   const int n_strips = (c.ny + kRowsPerStrip - 1) / kRowsPerStrip;
-  std::vector<std::vector<ContactRow>> strip_rows(n_strips);
+  DetectScratch local;
+  std::vector<std::vector<ContactRow>> &strip_rows = (scratch ? *scratch : local).strips;
+  strip_rows.resize(n_strips);
   tbb::parallel_for(0, n_strips, [&](int s) {
     std::vector<ContactRow> &out = strip_rows[s];
+    out.clear();
     out.reserve(static_cast<std::size_t>(c.cell_start[std::min(c.ny, (s + 1) * kRowsPerStrip) * c.nx] -
                                          c.cell_start[s * kRowsPerStrip * c.nx]) * 3);
     for (int cy = s * kRowsPerStrip; cy < std::min(c.ny, (s + 1) * kRowsPerStrip); ++cy)
       for (int cx = 0; cx < c.nx; ++cx) {
         const int cell = cy * c.nx + cx;
+        // A grain binned off the edge cells is at least a cell side (>= d_max + margin) from every
+        // wall, so its gap to any wall is >= the margin: only edge cells look for walls.
+        const bool edge = cx == 0 || cy == 0 || cx == c.nx - 1 || cy == c.ny - 1;
         // Forward half of the 3x3 stencil, so that each pair is found once.
         const int nb[4][2] = {{cx + 1, cy}, {cx - 1, cy + 1}, {cx, cy + 1}, {cx + 1, cy + 1}};
         for (uint32_t ka = c.cell_start[cell]; ka < c.cell_start[cell + 1]; ++ka) {
           const uint32_t a = c.grains[ka];
-          if (prm.walls) make.walls(a, out);
+          if (prm.walls && edge) make.walls(a, out);
           for (uint32_t kb = ka + 1; kb < c.cell_start[cell + 1]; ++kb) make.pair(a, c.grains[kb], out);
           for (const auto &q : nb) {
             if (q[0] < 0 || q[0] >= c.nx || q[1] >= c.ny) continue;

@@ -57,6 +57,12 @@ struct CellList {
   std::vector<uint32_t> cell_of;    // cell of each grain (scratch)
 };
 
+// Per-strip row buffers kept across steps: detection refills them instead of allocating ~5 % of
+// the rows' memory per strip every step (fresh pages are faulted in serially by the kernel).
+struct DetectScratch {
+  std::vector<std::vector<ContactRow>> strips;
+};
+
 struct DetectParams {
   double h;                 // time step (s)
   double margin;            // gap margin delta (m)
@@ -76,7 +82,7 @@ void binGrains(const Grains &g, const CellBox &box, double side_min, CellList &c
 // binned in cell rows [2s, 2s + 2], which the strip solver uses to run separated strips in parallel.
 void detectContacts(const Grains &g, const CellList &cells, const DetectParams &prm,
                     const WarmStart &warm, std::vector<ContactRow> &rows,
-                    std::vector<uint32_t> *strip_begin = nullptr);
+                    std::vector<uint32_t> *strip_begin = nullptr, DetectScratch *scratch = nullptr);
 // Groups detection strips into `bands` bands of about equal row counts (each >= 1 strip), as
 // ranges in `colouring.begin` (no overflow range): bands b and b + 2 never share a grain.
 void partitionBands(std::span<const uint32_t> strip_begin, int bands, Colouring &colouring);

@@ -50,7 +50,7 @@ void pressureStage(World &w, const StepContext &ctx, StepProfile &prof) {
 void detectStage(World &w, const StepContext &ctx, StepProfile &) {
   ContactState &c = w.contacts;
   binGrains(w.grains, w.scene.cell, cellSide(w, ctx), c.cells);
-  detectContacts(w.grains, c.cells, ctx.detect, c.warm, c.rows, &c.strip_begin);
+  detectContacts(w.grains, c.cells, ctx.detect, c.warm, c.rows, &c.strip_begin, &c.detect_scratch);
   // Without a colour stage the rows form one serial range.
   c.colouring.begin = {0, 0, static_cast<uint32_t>(c.rows.size())};
 }

@@ -85,6 +85,7 @@ struct ContactState {
   std::vector<ContactRow> rows, scratch;
   Colouring colouring;              // colours, or bands for the strip solver
   std::vector<uint32_t> strip_begin; // first row of each detection strip
+  DetectScratch detect_scratch;      // detection's per-strip buffers, reused every step
   WarmStart warm;
   ContactSolver solver;
 };
