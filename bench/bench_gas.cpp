@@ -7,7 +7,8 @@
 //   BM_PressureStep/<solver>/<nodes_across>          assembly + solve of one step, h = 1e-5 s, 2 workers;
 //                                                    grains advance by h v and are re-smoothed between
 //                                                    steps (untimed), so the matrix evolves
-//                                                    (cg_lagged_N: refresh every N steps)
+//                                                    (cg_lagged_N: refresh every N steps; _guess0 / _guess2:
+//                                                    initial guess p^n / quadratic, default linear)
 //
 // Grids: 160 across (the paper, 160 x 194), 320 (320 x 389) and 640 (640 x 777). Each pressure
 // benchmark reports `ms_per_step` (wall) and `cpu_ms_per_step` (calling thread), and
@@ -132,12 +133,14 @@ StepTime cholmodReference(int nx) {
   return t;
 }
 
-void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supernodal, int lag) {
+void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supernodal, int lag, int guess = -1) {
   const int nx = static_cast<int>(state.range(0));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
   const StepTime ref = cholmodReference(nx);
   Grains g = paperGrains();
-  GasPhase gas(settings(nx, kind, supernodal, lag), kPaperCell, g);
+  GasSettings gs = settings(nx, kind, supernodal, lag);
+  if (guess >= 0) gs.guess_order = guess;  // otherwise the scene default
+  GasPhase gas(gs, kPaperCell, g);
   // Past the first steps' transient (fewer on the big grids, where a CG step takes seconds); any
   // window of `lag` consecutive solves holds exactly one refresh.
   const int warm = nx <= 160 ? 10 : nx <= 320 ? 5 : 2;
@@ -191,5 +194,12 @@ GAS_PRESSURE_BENCH(cg, PressureSolverKind::Cg, false, 10, GAS_ALL_GRIDS);
 GAS_PRESSURE_BENCH(cg_lagged, PressureSolverKind::CgLagged, false, 10, GAS_ALL_GRIDS);
 GAS_PRESSURE_BENCH(cg_lagged_25, PressureSolverKind::CgLagged, false, 25, GAS_SMALL_GRIDS);
 GAS_PRESSURE_BENCH(cg_lagged_50, PressureSolverKind::CgLagged, false, 50, GAS_SMALL_GRIDS);
+// The initial guess of cg-lagged (lag 50) side by side: p^n alone, and the quadratic extrapolation
+// (the default is linear). The grains here move at constant velocity, the best case for
+// extrapolation; in a coupled run the contact solve's jitter leaves less to gain (scene.hpp).
+BENCHMARK_CAPTURE(BM_PressureStep, cg_lagged_50_guess0, PressureSolverKind::CgLagged, false, 50, 0)
+    ->ArgsProduct({GAS_SMALL_GRIDS})->ArgName("nx")->UseManualTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_PressureStep, cg_lagged_50_guess2, PressureSolverKind::CgLagged, false, 50, 2)
+    ->ArgsProduct({GAS_SMALL_GRIDS})->ArgName("nx")->UseManualTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace

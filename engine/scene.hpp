@@ -123,6 +123,11 @@ struct GasSettings {
   double tolerance = 1e-10;       // cg, cg-lagged: relative residual (-)
   int max_iterations = 1000;      // cg, cg-lagged (-)
   int lag = 50;                   // cg-lagged: refactorise the preconditioner every this many steps (-)
+  // cg, cg-lagged: initial guess extrapolated in time from the last pressures, 0 = p^n, 1 = linear
+  // (2p^n - p^(n-1)), 2 = quadratic (3p^n - 3p^(n-1) + p^(n-2)) (-). Only the iteration count
+  // depends on it. flip-small to 30 ms (cg-lagged): 6.32 / 5.61 / 5.81 iterations per step; the
+  // quadratic guess wins only on smooth motion (BM_PressureStep: 4.3 / 3.3 / 2.8), so linear.
+  int guess_order = 1;
   double theta = 1.0;             // time scheme: 1 = backward Euler; 0.6 <= theta <= 1 allowed (-)
   bool linearised = false;        // conductivity with P0 instead of P (-)
   // Dirichlet p = 0 (open to P0) per wall instead of the closed-wall Neumann condition.

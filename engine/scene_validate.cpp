@@ -188,6 +188,7 @@ void validateGas(const Scene &s) {
   inRange("gas.tolerance", g.tolerance, 0, 1, true, true, "-, relative residual");
   intAtLeast("gas.max_iterations", g.max_iterations, 1);
   intAtLeast("gas.lag", g.lag, 1, ", steps between preconditioner refreshes");
+  intInRange("gas.guess_order", g.guess_order, 0, 2);
   // MODEL §5: theta = 1/2 (Crank-Nicolson) rings on grid-scale modes at the usual h.
   inRange("gas.theta", g.theta, 0.6, 1, false, false, "-; 1 = backward Euler, below 0.6 rings (MODEL §5)");
   if (!g.enabled) return;

@@ -322,6 +322,41 @@ TEST(GasPressure, SymmetricSolversAgreeWithMovingGrains) {
   }
 }
 
+// The extrapolated initial guess (gas.guess_order) only changes where CG starts: the converged
+// pressures agree to the solver tolerance, and on smoothly moving grains (each step advanced by h v
+// and re-smoothed, as in BM_PressureStep) starting closer takes fewer iterations.
+TEST(GasPressure, ExtrapolatedGuessChangesIterationsNotTheResult) {
+  const CellBox box{0.014, 0.017};
+  const double h = 1e-5;
+  struct Run { std::vector<double> p; int iterations = 0; };
+  auto run = [&](int order) {
+    Grains g = gapPacking(box, 4e-3, 13, 0.05);
+    GasSettings s = gasSettings(40, PressureSolverKind::CgLagged);
+    s.tolerance = 1e-12;
+    s.guess_order = order;
+    GasPhase gas(s, box, g);
+    Run r;
+    for (int n = 0; n < 30; ++n) {
+      for (std::size_t i = 0; i < g.size(); ++i) g.x[i] += h * g.v[i];
+      gas.smooth(g);
+      const PressureSolveStatus st = gas.solvePressure(h);
+      EXPECT_TRUE(st.ok) << st.message;
+      if (n >= 3) r.iterations += st.iterations;  // from the step where order 2 has its history
+    }
+    r.p.assign(gas.pressure().begin(), gas.pressure().end());
+    return r;
+  };
+  const Run r0 = run(0), r1 = run(1), r2 = run(2);
+  std::printf("  cg-lagged iterations over steps 4-30 by guess order: 0: %d, 1: %d, 2: %d; rel. diff of p "
+              "from order 0: %.2e, %.2e\n", r0.iterations, r1.iterations, r2.iterations, relDiff(r1.p, r0.p),
+              relDiff(r2.p, r0.p));
+  EXPECT_GT(maxAbs(r0.p), 1.0);
+  EXPECT_LT(relDiff(r1.p, r0.p), 1e-9);  // tolerance 1e-12 on the residual, conditioning ~1e3 at most
+  EXPECT_LT(relDiff(r2.p, r0.p), 1e-9);
+  EXPECT_LT(r1.iterations, r0.iterations);
+  EXPECT_LT(r2.iterations, r0.iterations);
+}
+
 // The discrete equation of MODEL §5 written row by row, independently of the column-wise assembly:
 // returns max_c |residual_c| / max_c |capacity term scale|, for p^n -> p^{n+1}.
 double stepResidual(const GasPhase &gas, const GasSettings &s, const std::vector<double> &pn,

@@ -91,6 +91,8 @@ struct GasPhase::Impl {
   std::vector<NodeAcc> acc;
   std::vector<double> rho2, rho_eff, phi, kappa, ux, uy, K;
   Eigen::VectorXd p, p_new, b;
+  Eigen::VectorXd p1, p2;       // p^(n-1), p^(n-2) (Pa): the extrapolated guess
+  int history = 0;              // how many of p1, p2 hold a past pressure (0..2)
   std::vector<double> gx, gy;   // scratch of applyPressureForce: (grad p)_k / rho_eff,k
 
   // Smoothing bins.
@@ -278,7 +280,7 @@ struct GasPhase::Impl {
         [](double a, double c) { return std::min(a, c); });
     PressureAssemblyInput in{K, phi, ux, uy, {p.data(), n}, p0, h, s.theta, solver.system()};
     system.assemble(in, b);
-    p_new = p;  // initial guess p^n (same size: no allocation)
+    setGuess(p_new);
     last = solver.solve(system.matrix(), b, p_new);
     if (!(p_min > 0)) {
       last.ok = false;
@@ -288,11 +290,28 @@ struct GasPhase::Impl {
     }
     // Accept any finite result: a failed factorisation left the guess, a non-converged CG its last
     // iterate; the status says which. A non-finite result is never propagated.
-    if (p_new.allFinite())
+    if (p_new.allFinite()) {
+      p2.swap(p1);  // p1, p2 <- p^n, p^(n-1); no copies
+      p1.swap(p);
       p.swap(p_new);
-    else if (last.ok)
-      last = {false, last.iterations, last.residual, "pressure: non-finite result, p^n kept"};
+      history = std::min(history + 1, 2);
+    } else {
+      if (last.ok) last = {false, last.iterations, last.residual, "pressure: non-finite result, p^n kept"};
+      history = 0;
+    }
     return last;
+  }
+
+  // Extrapolation in time of the pressures so far, of the order the scene asks for and the history
+  // allows. The direct solvers ignore it.
+  void setGuess(Eigen::VectorXd &x) const {
+    const int order = std::min(s.guess_order, history);
+    if (order >= 2)
+      x = 3.0 * (p - p1) + p2;
+    else if (order == 1)
+      x = 2.0 * p - p1;
+    else
+      x = p;  // same size: no allocation
   }
 
   void applyPressureForce(Grains &gr, double h) {
@@ -389,7 +408,11 @@ double GasPhase::gasMass() const {
 GasRestartState GasPhase::restartState() const {
   const Impl &m = *impl_;
   PressureSolver::State ps = m.solver.state();
-  return {m.d, static_cast<uint64_t>(m.d_count), m.analysis_values, ps.solves, std::move(ps.factor_values)};
+  const auto values = [&](const Eigen::VectorXd &v, int needed) {
+    return m.history >= needed ? std::vector<double>(v.data(), v.data() + v.size()) : std::vector<double>{};
+  };
+  return {m.d,           static_cast<uint64_t>(m.d_count), m.analysis_values, ps.solves, std::move(ps.factor_values),
+          values(m.p1, 1), values(m.p2, 2)};
 }
 
 void GasPhase::restore(const GasRestartState &st, const Grains &grains) {
@@ -405,6 +428,14 @@ void GasPhase::restore(const GasRestartState &st, const Grains &grains) {
     throw std::runtime_error("gas restart state: the pressure solver state does not fit this solver");
   m.d = st.diameter;
   m.d_count = static_cast<std::size_t>(st.diameter_count);
+  for (const auto *v : {&st.p_prev1, &st.p_prev2})
+    if (!v->empty() && v->size() != m.n)
+      throw std::runtime_error(fmt::format("gas restart state: a previous pressure of {} values for {} nodes", v->size(), m.n));
+  if (!st.p_prev2.empty() && st.p_prev1.empty())
+    throw std::runtime_error("gas restart state: p^(n-2) without p^(n-1)");
+  m.history = st.p_prev2.empty() ? (st.p_prev1.empty() ? 0 : 1) : 2;
+  if (m.history >= 1) m.p1 = Eigen::Map<const Eigen::VectorXd>(st.p_prev1.data(), static_cast<Eigen::Index>(m.n));
+  if (m.history >= 2) m.p2 = Eigen::Map<const Eigen::VectorXd>(st.p_prev2.data(), static_cast<Eigen::Index>(m.n));
   m.smooth(grains);  // A's values are rewritten by the next assemble
 }
 

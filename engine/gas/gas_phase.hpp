@@ -31,6 +31,7 @@ struct GasRestartState {
   std::vector<double> analysis_values;   // matrix values the symbolic analysis saw (UMFPACK reads them)
   int64_t solver_solves = 0;             // cg-lagged: solves so far (refresh every gas.lag)
   std::vector<double> factor_values;     // cg-lagged: matrix values of the preconditioner in use
+  std::vector<double> p_prev1, p_prev2;  // p^(n-1), p^(n-2) for the extrapolated guess (Pa); empty: none yet
 };
 
 struct PressureSolveStatus {

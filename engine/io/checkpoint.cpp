@@ -250,6 +250,8 @@ std::string encodeCheckpoint(const World &w, const DriverState &driver, uint64_t
     o.array(gs.analysis_values);
     o.put(gs.solver_solves);
     o.array(gs.factor_values);
+    o.array(gs.p_prev1);
+    o.array(gs.p_prev2);
   }
   putDriver(o, driver);
   o.put(series_bytes);
@@ -325,6 +327,8 @@ Checkpoint decodeCheckpoint(std::string_view bytes, const std::string &origin) {
     c.gas.analysis_values = in.array<double>("gas analysis values");
     c.gas.solver_solves = in.get<int64_t>("gas solver solves");
     c.gas.factor_values = in.array<double>("gas factor values");
+    c.gas.p_prev1 = in.array<double>("gas previous pressure 1");
+    c.gas.p_prev2 = in.array<double>("gas previous pressure 2");
   }
   c.driver = getDriver(in);
   c.series_bytes = in.get<uint64_t>("series_bytes");

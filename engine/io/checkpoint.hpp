@@ -4,7 +4,8 @@
 // A checkpoint holds the scene text, t, step, rained, the diameters the cell list uses, every grain
 // array in the current (spatially reordered) order, the contact warm start, the gas pressure with the
 // rest of the gas phase's state that carries across steps (GasRestartState: the diameter in kappa,
-// the matrix values of the symbolic analysis, cg-lagged's counter and preconditioner values), the
+// the matrix values of the symbolic analysis, cg-lagged's counter and preconditioner values, the
+// previous pressures p^(n-1), p^(n-2) of the extrapolated guess), the
 // RunDriver's DriverState (output counters, last output steps, snapshot records, summed stage
 // times and incidents), the byte length of series.csv when it was written and the state hash.
 //
@@ -35,7 +36,7 @@
 
 namespace gg {
 
-inline constexpr uint32_t kCheckpointFormatVersion = 1;
+inline constexpr uint32_t kCheckpointFormatVersion = 2;  // 2: the previous pressures of the guess
 
 // A checkpoint that cannot be used: unreadable, truncated, corrupt, of another format version, of
 // another scene, or one the run directory's outputs no longer match. what() names the file.
