@@ -399,7 +399,7 @@ Scene everyFieldChanged() {
   a.tolerance = 1e-12;
   a.max_iterations = 500;
   a.lag = 7;
-  a.guess_order = 1;
+  a.guess_order = 2;
   a.theta = 0.75;
   a.linearised = true;
   a.open_left = a.open_right = a.open_bottom = a.open_top = true;
