@@ -128,6 +128,8 @@ struct ResumeCase {
   Scene scene;
   int n;  // steps before and after the checkpoint
 };
+// Names the case in test listings and ctest's log (instead of gtest's raw bytes).
+void PrintTo(const ResumeCase &c, std::ostream *os) { *os << c.name; }
 
 class Resume : public ::testing::TestWithParam<ResumeCase> {};
 

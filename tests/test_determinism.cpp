@@ -109,6 +109,8 @@ struct Case {
   ContactSolverKind contacts;
   PressureSolverKind pressure;
 };
+// Names the case in test listings and ctest's log (instead of gtest's raw bytes).
+void PrintTo(const Case &c, std::ostream *os) { *os << c.name; }
 
 class Determinism : public ::testing::TestWithParam<Case> {};
 
