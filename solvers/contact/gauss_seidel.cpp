@@ -8,10 +8,6 @@
 
 namespace gg {
 
-namespace {
-double relativeChange(double dsum, double psum) { return psum > 0.0 ? dsum / psum : (dsum > 0.0 ? 1.0 : 0.0); }
-}  // namespace
-
 ContactSolveStats SequentialGS::solve(std::span<ContactRow> rows, const Colouring &, std::span<Vec2> v,
                                       std::span<const double> inv_mass, const ContactSolveParams &prm) {
   ContactSolveStats st;

@@ -28,17 +28,27 @@ struct ContactSolveStats {
   bool converged = true;     // false: the cap was hit
 };
 
-// The per-row update, shared by both solvers and the floor benchmark. Returns |dP|.
+// The stopping rule of every contact solver: sum|dP| / sum P (1 when P = 0 and dP != 0).
+inline double relativeChange(double dsum, double psum) {
+  return psum > 0.0 ? dsum / psum : (dsum > 0.0 ? 1.0 : 0.0);
+}
+
+// Relative normal velocity of a row, u = (v_j - v_i).n, or -(v_i.n) for a wall.
+inline double normalVelocity(const ContactRow &r, const Vec2 *v) {
+  const double nx = r.nx, ny = r.ny;
+  const Vec2 vi = v[r.i];
+  if (r.j >= 0) {
+    const Vec2 vj = v[r.j];
+    return (vj.x - vi.x) * nx + (vj.y - vi.y) * ny;
+  }
+  return -(vi.x * nx + vi.y * ny);
+}
+
+// The per-row update, shared by the Gauss-Seidel solvers and the floor benchmark. Returns |dP|.
 inline double solveRow(ContactRow &r, Vec2 *v, const double *inv_m, double omega) {
   const double nx = r.nx, ny = r.ny;
   const Vec2 vi = v[r.i];
-  double u;
-  if (r.j >= 0) {
-    const Vec2 vj = v[r.j];
-    u = (vj.x - vi.x) * nx + (vj.y - vi.y) * ny;
-  } else {
-    u = -(vi.x * nx + vi.y * ny);
-  }
+  const double u = normalVelocity(r, v);
   double pn = r.p - omega * (u + r.bias) * r.w_inv;
   pn = pn > 0.0 ? pn : 0.0;
   const double dp = pn - r.p;

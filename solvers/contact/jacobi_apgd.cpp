@@ -27,19 +27,6 @@ void GrainRows::build(std::span<const ContactRow> rows, std::size_t n_grains) {
 
 namespace {
 
-double relativeChange(double dsum, double psum) { return psum > 0.0 ? dsum / psum : (dsum > 0.0 ? 1.0 : 0.0); }
-
-// u = (v_j - v_i).n, or -(v_i.n) for a wall: as in solveRow.
-inline double normalVelocity(const ContactRow &r, const Vec2 *v) {
-  const double nx = r.nx, ny = r.ny;
-  const Vec2 vi = v[r.i];
-  if (r.j >= 0) {
-    const Vec2 vj = v[r.j];
-    return (vj.x - vi.x) * nx + (vj.y - vi.y) * ny;
-  }
-  return -(vi.x * nx + vi.y * ny);
-}
-
 // (J^T x)_k: the impulse sum on grain k of row values x, gathered in the CSR's fixed order.
 template <class Value>
 inline Vec2 gatherImpulse(const GrainRows &csr, const ContactRow *rows, uint32_t k, Value &&x) {
