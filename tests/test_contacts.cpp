@@ -219,21 +219,25 @@ TEST(Contacts, ColouringIsValid) {
 // From one state, a step with each solver: the velocities of a frictionless step are unique (the
 // problem is strictly convex in v), so all sweep orders reach the same v to the tolerance. Longer
 // runs are not comparable: a settling heap is chaotic and amplifies 1e-10 differences.
+// `start` continued for `steps` steps with another solver at tolerance 1e-10 (warm start kept).
+World continueWith(const World &start, ContactSolverKind kind, int max_sweeps, int steps) {
+  Scene s = start.scene;
+  s.contacts.solver = kind;
+  s.contacts.tolerance = 1e-10;
+  s.contacts.max_sweeps = max_sweeps;
+  World w = makeWorld(s, start.grains);
+  w.t = start.t;
+  w.step = start.step;
+  w.contacts.warm = start.contacts.warm;
+  for (int k = 0; k < steps; ++k) step(w);
+  return w;
+}
+
 TEST(Contacts, SolversAgree) {
   const World start = settlingHeap();
   std::vector<World> worlds;
-  for (ContactSolverKind kind : {ContactSolverKind::Sequential, ContactSolverKind::Coloured, ContactSolverKind::Strip}) {
-    Scene s = start.scene;
-    s.contacts.solver = kind;
-    s.contacts.tolerance = 1e-10;
-    s.contacts.max_sweeps = 100000;
-    World w = makeWorld(s, start.grains);
-    w.t = start.t;
-    w.step = start.step;
-    w.contacts.warm = start.contacts.warm;
-    for (int k = 0; k < 5; ++k) step(w);
-    worlds.push_back(std::move(w));
-  }
+  for (ContactSolverKind kind : {ContactSolverKind::Sequential, ContactSolverKind::Coloured, ContactSolverKind::Strip})
+    worlds.push_back(continueWith(start, kind, 100000, 5));
   double vscale = 0;
   for (const Vec2 &v : worlds[0].grains.v) vscale = std::max(vscale, norm(v));
   for (std::size_t s = 1; s < worlds.size(); ++s) {
@@ -265,18 +269,8 @@ TEST(Contacts, WholeVectorSolversAgreeWithSequential) {
     World w;
   };
   std::vector<Result> res;
-  for (ContactSolverKind kind : {ContactSolverKind::Sequential, ContactSolverKind::Jacobi, ContactSolverKind::Apgd}) {
-    Scene s = start.scene;
-    s.contacts.solver = kind;
-    s.contacts.tolerance = 1e-10;
-    s.contacts.max_sweeps = 200000;
-    World w = makeWorld(s, start.grains);
-    w.t = start.t;
-    w.step = start.step;
-    w.contacts.warm = start.contacts.warm;
-    step(w);
-    res.push_back({kind, std::move(w)});
-  }
+  for (ContactSolverKind kind : {ContactSolverKind::Sequential, ContactSolverKind::Jacobi, ContactSolverKind::Apgd})
+    res.push_back({kind, continueWith(start, kind, 200000, 1)});
   const World &ref = res[0].w;
   const Vec2 r0 = wallReaction(ref);
   const Observables o0 = observe(ref);
