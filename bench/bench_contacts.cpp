@@ -13,10 +13,9 @@
 //                                        zero (cold) or of the previous step (warm); 2 workers;
 //                                        also jacobi and apgd (an APGD "sweep" is one iteration:
 //                                        two row passes and a grain pass, plus backtracking)
-//   BM_SweepFloor/<workers>              the same solveRow arithmetic on the same rows (detection
-//                                        order), no colours, no barriers: worker k sweeps its
+//   BM_SweepFloor/<workers>              the same solveRow arithmetic on the same rows (colour
+//                                        order), no barriers, no shared lines: worker k sweeps its
 //                                        contiguous 1/workers of the rows on a private velocity copy
-//   BM_SweepFloorBranchless/<workers>    the floor with a branch-free copy of solveRow (diagnostic)
 //
 // The worker count is set inside each benchmark with tbb::global_control, never with ->Threads().
 // All times are manual: only the timed region counts (state copies for the solve are outside it).
@@ -285,43 +284,15 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   state.counters["cpu_ns_per_update"] = sweeps > 0 ? 1e9 * sw.cpu / (sweeps * static_cast<double>(rows.size())) : 0.0;
 }
 
-// solveRow with the projection and |dP| written so that GCC emits maxsd/andpd instead of branches.
-// Diagnostic only (BM_SweepFloorBranchless): GCC 12 -O3 compiles solveRow's `pn > 0 ? pn : 0` and
-// `dp >= 0 ? dp : -dp` to conditional jumps, whose outcome flips from sweep to sweep under
-// over-relaxation (omega = 1.8): the difference between the two floors is the cost of those
-// mispredictions.
-inline double solveRowBranchless(ContactRow &r, Vec2 *v, const double *inv_m, double omega) {
-  const double nx = r.nx, ny = r.ny;
-  const Vec2 vi = v[r.i];
-  double u;
-  if (r.j >= 0) {
-    const Vec2 vj = v[r.j];
-    u = (vj.x - vi.x) * nx + (vj.y - vi.y) * ny;
-  } else {
-    u = -(vi.x * nx + vi.y * ny);
-  }
-  const double pn = std::max(r.p - omega * (u + r.bias) * r.w_inv, 0.0);
-  const double dp = pn - r.p;
-  r.p = pn;
-  const double ai = dp * inv_m[r.i];
-  v[r.i].x = vi.x - ai * nx;
-  v[r.i].y = vi.y - ai * ny;
-  if (r.j >= 0) {
-    const double aj = dp * inv_m[r.j];
-    v[r.j].x += aj * nx;
-    v[r.j].y += aj * ny;
-  }
-  return std::fabs(dp);
-}
-
-template <double (*kRow)(ContactRow &, Vec2 *, const double *, double)>
 void BM_SweepFloor(benchmark::State &state, int workers) {
   std::string err;
   const ContactFixture *f = fixture(err);
   if (!f) { state.SkipWithError(err.c_str()); return; }
   Workers wk(workers);
   const std::span<const double> im = f->world.grains.inv_mass;
-  std::vector<ContactRow> rows = f->rows;
+  // Colour order: consecutive rows share no grain, so the floor is not a chain of dependent updates
+  // (in detection order it was, and ran at 1.9x the coloured sweep's time).
+  std::vector<ContactRow> rows = f->coloured;
   std::vector<std::vector<Vec2>> v(workers, f->v_free);  // private copies: no two workers share a line
   for (auto &vk : v) applyAll(rows, vk, im);
   const double omega = f->solve.relaxation;
@@ -336,7 +307,7 @@ void BM_SweepFloor(benchmark::State &state, int workers) {
                             Vec2 *vk = v[k].data();
                             double dsum = 0, psum = 0;
                             for (std::size_t q = n * k / workers, e = n * (k + 1) / workers; q < e; ++q) {
-                              dsum += kRow(rows[q], vk, im.data(), omega);
+                              dsum += solveRow(rows[q], vk, im.data(), omega);
                               psum += rows[q].p;
                             }
                             partial[2 * k] = dsum;
@@ -367,10 +338,7 @@ const bool registered = [] {
           ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
     }
   for (int w : {1, 2})
-    RegisterBenchmark(fmt::format("BM_SweepFloor/{}", w).c_str(), BM_SweepFloor<solveRow>, w)
-        ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
-  for (int w : {1, 2})
-    RegisterBenchmark(fmt::format("BM_SweepFloorBranchless/{}", w).c_str(), BM_SweepFloor<solveRowBranchless>, w)
+    RegisterBenchmark(fmt::format("BM_SweepFloor/{}", w).c_str(), BM_SweepFloor, w)
         ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
   for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip, SolverKind::Jacobi, SolverKind::Apgd})
     for (bool warm : {false, true})

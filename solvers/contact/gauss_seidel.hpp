@@ -8,6 +8,9 @@
 //    the overflow colour runs serially. Work is cut into chunks whose bounds depend only on the
 //    row count, residual sums are merged in chunk order: the result is bit-identical for any
 //    number of workers.
+#include <emmintrin.h>
+
+#include <cmath>
 #include <span>
 #include <utility>
 #include <vector>
@@ -44,13 +47,17 @@ inline double normalVelocity(const ContactRow &r, const Vec2 *v) {
   return -(vi.x * nx + vi.y * ny);
 }
 
+// max(x, 0) as one maxsd: x > 0 ? x : +0 (NaN and -0 give +0). GCC 12 compiles the same ternary to a
+// conditional jump, whose outcome flips from sweep to sweep under over-relaxation; the mispredictions
+// cost ~13 % of a sweep (BM_SweepFloor against BM_SweepFloorBranchless, bench/README.md).
+inline double projectNonNegative(double x) { return _mm_cvtsd_f64(_mm_max_sd(_mm_set_sd(x), _mm_setzero_pd())); }
+
 // The per-row update, shared by the Gauss-Seidel solvers and the floor benchmark. Returns |dP|.
 inline double solveRow(ContactRow &r, Vec2 *v, const double *inv_m, double omega) {
   const double nx = r.nx, ny = r.ny;
   const Vec2 vi = v[r.i];
   const double u = normalVelocity(r, v);
-  double pn = r.p - omega * (u + r.bias) * r.w_inv;
-  pn = pn > 0.0 ? pn : 0.0;
+  const double pn = projectNonNegative(r.p - omega * (u + r.bias) * r.w_inv);
   const double dp = pn - r.p;
   r.p = pn;
   const double ai = dp * inv_m[r.i];
@@ -61,7 +68,7 @@ inline double solveRow(ContactRow &r, Vec2 *v, const double *inv_m, double omega
     v[r.j].x += aj * nx;
     v[r.j].y += aj * ny;
   }
-  return dp >= 0 ? dp : -dp;
+  return std::fabs(dp);
 }
 
 // Applies the rows' current impulses to the velocities (warm start).

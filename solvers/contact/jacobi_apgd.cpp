@@ -105,7 +105,7 @@ ContactSolveStats JacobiSolver::solve(std::span<ContactRow> rows, const Colourin
       for (std::size_t q = b; q < e; ++q) {
         ContactRow &r = rp[q];
         double pn = r.p - step[q] * (normalVelocity(r, vp) + r.bias);
-        pn = pn > 0.0 ? pn : 0.0;
+        pn = projectNonNegative(pn);
         ds += std::fabs(pn - r.p);
         ps += pn;
         r.p = pn;
@@ -206,7 +206,7 @@ ContactSolveStats ApgdSolver::solve(std::span<ContactRow> rows, const Colouring 
         for (std::size_t q = b; q < e; ++q) {
           if (gradient) g[q] = normalVelocity(rp[q], vy) + rp[q].bias;
           double pn = y[q] - t * g[q];
-          pn = pn > 0.0 ? pn : 0.0;
+          pn = projectNonNegative(pn);
           xn[q] = pn;
           dd += (pn - y[q]) * (pn - y[q]);
           ds += std::fabs(pn - x[q]);
