@@ -13,9 +13,10 @@ void Grains::add(Vec2 pos, double r, Vec2 vel, int32_t lab) {
   label.push_back(lab);
 }
 
+// order may also be a subset (the grains kept by a trim or crop): the result has order.size() entries.
 template <class T>
 static void permuteArray(std::vector<T> &a, std::span<const uint32_t> order) {
-  std::vector<T> out(a.size());
+  std::vector<T> out(order.size());
   for (std::size_t k = 0; k < order.size(); ++k) out[k] = a[order[k]];
   a.swap(out);
 }

@@ -26,7 +26,7 @@ struct Grains {
   static double sphereVolume(double r) { return (4.0 / 3.0) * std::numbers::pi * r * r * r; }
   double mass(std::size_t i) const { return 1.0 / inv_mass[i]; }
   double volume(std::size_t i) const { return sphereVolume(radius[i]); }
-  // Applies a permutation: new index k holds old grain order[k].
+  // Applies a permutation, or keeps a subset: new index k holds old grain order[k], size order.size().
   void permute(std::span<const uint32_t> order);
 };
 

@@ -202,6 +202,45 @@ TEST(PackingFile, InitialGrainsLoadsAndPlaces) {
   EXPECT_EQ(initialGrains(s, nullptr).size(), 12u);
 }
 
+// Interface B (flip-trim) and the crop (remove_above) drop grains: what is left is exactly the grains
+// below the cut, flipped, with nothing left over (a subset permutation once kept the old length and
+// padded with zero-diameter grains, which validation then refused).
+TEST(PackingFile, TrimAndCropKeepOnlyTheGrainsBelowTheCut) {
+  TempDir dir("pack_trim");
+  const Packing p = samplePacking(30, true);
+  savePacking(dir.path / "p.h5", p);
+  double top = 0;
+  for (std::size_t i = 0; i < p.grains.size(); ++i) top = std::max(top, p.grains.x[i].y + p.grains.radius[i]);
+  Scene s;
+  s.cell = {0.014, 0.017};
+  s.grains.source = GrainSource::Packing;
+  s.grains.packing_file = (dir.path / "p.h5").string();
+  for (const bool crop : {false, true}) {
+    SCOPED_TRACE(crop ? "remove_above" : "flip-trim");
+    const double cut = 1.04e-3;  // inside the sample's centres' range, 1.0 to 1.086 mm
+    s.grains.transform = crop ? PackingTransform::None : PackingTransform::FlipTrim;
+    s.grains.trim_depth = crop ? 0.0 : top - cut;
+    s.grains.remove_above = crop ? cut : 0.0;
+    std::size_t below = 0;
+    for (std::size_t i = 0; i < p.grains.size(); ++i) below += p.grains.x[i].y <= cut;
+    ASSERT_GT(below, 0u);
+    ASSERT_LT(below, p.grains.size()) << "the cut must remove some grains";
+    const Grains g = initialGrains(s, nullptr);
+    ASSERT_EQ(g.size(), below);
+    EXPECT_EQ(g.v.size(), below);
+    EXPECT_EQ(g.radius.size(), below);
+    EXPECT_EQ(g.inv_mass.size(), below);
+    EXPECT_EQ(g.label.size(), below);
+    EXPECT_EQ(g.id.size(), below);
+    for (std::size_t i = 0; i < g.size(); ++i) {
+      EXPECT_GT(g.radius[i], 0.0) << "grain " << i;
+      EXPECT_GT(g.inv_mass[i], 0.0) << "grain " << i;
+      const double y_before = crop ? g.x[i].y : s.cell.height - g.x[i].y;
+      EXPECT_LE(y_before, cut) << "grain " << i;
+    }
+  }
+}
+
 TEST(PackingFile, InitialGrainsNamesTheField) {
   Scene s;
   s.grains.source = GrainSource::Packing;
