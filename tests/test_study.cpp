@@ -68,7 +68,11 @@ TEST(Study, DryRunListsTheMembersAndWritesNothing) {
   r = gasgrain("study restitution --small --dry-run --out " + q(tmp.path / "e"), tmp);
   ASSERT_EQ(r.rc, 0) << r.err;
   for (const char *want : {"e-1.0", "e-0.95", "e-0.8", "e-0.5", "e-0.2", "e-0.05", "flip-small-long",
-                           "--set contacts.restitution=0.05", "to t = 0.25 s"})
+                           "--set contacts.restitution=0.05", "to t = 0.15 s"})
+    EXPECT_NE(r.out.find(want), std::string::npos) << want << "\n" << r.out;
+  r = gasgrain("study restitution --dry-run --out " + q(tmp.path / "e-full"), tmp);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  for (const char *want : {"flip ", "--set contacts.restitution=1.0", "to t = 0.25 s"})
     EXPECT_NE(r.out.find(want), std::string::npos) << want << "\n" << r.out;
   r = gasgrain("study interfaces --dry-run", tmp);
   ASSERT_EQ(r.rc, 0) << r.err;
@@ -77,6 +81,9 @@ TEST(Study, DryRunListsTheMembersAndWritesNothing) {
   for (const char *study : {"main", "density", "bands"}) {
     r = gasgrain(std::string("study ") + study + " --small --dry-run", tmp);
     EXPECT_EQ(r.rc, 0) << study << ": " << r.err;
+    // The small comparison studies end at the small main run's breakthrough, the main run at 0.3 s.
+    const std::string end = std::string(study) == "main" ? "to t = 0.3 s" : "to t = 0.15 s";
+    EXPECT_NE(r.out.find(end), std::string::npos) << study << ": " << r.out;
   }
   EXPECT_FALSE(fs::exists("studies/interfaces"));
 }

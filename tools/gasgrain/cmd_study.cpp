@@ -434,7 +434,7 @@ void addStudyCommand(CLI::App &app) {
       ->required()
       ->type_name("NAME");
   cmd->add_flag("--small", args->small,
-                "The small variant: the ~10k-grain scenes (physics studies); shorter end times (solvers 2 ms, accuracy 10 ms)");
+                "The small variant: the ~10k-grain scenes (physics studies); shorter end times (density, interfaces, restitution, bands 0.15 s; solvers 2 ms; accuracy 10 ms)");
   cmd->add_option("--out,-o", args->out, "Study directory [default: studies/NAME, studies/NAME-small with --small]")
       ->type_name("DIR");
   cmd->add_option("--until", args->until, "End every member run at this simulated time (s) instead of the study's default")

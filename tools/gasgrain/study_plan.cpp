@@ -26,6 +26,9 @@ constexpr double kSolversRefTolerance = 1e-7;
 constexpr double kSolversEnd = 0.01, kSolversEndSmall = 0.002;
 constexpr double kAccuracyEnd = 0.05, kAccuracyEndSmall = 0.01;
 constexpr double kRestitutionEnd = 0.25;  // the paper's Fig. 20 times are 0.125 and 0.25 s
+// The small comparison studies (density, interfaces, restitution, bands) end at the small main run's
+// breakthrough: nucleation, growth and the first bubbles, 2-8 minutes per member on one core.
+constexpr double kComparisonEndSmall = 0.15;
 
 // "1e-2" for 0.01, "2.5e-6" for 2.5e-6: short names for directories and labels.
 std::string sci(double x) {
@@ -66,25 +69,29 @@ void physics(Builder &b, const StudyOptions &o) {
     b.add("main", "main", "main", main);
   } else if (o.name == "density") {
     p.summary = "density: polystyrene (1050 kg/m^3) vs glass (2500 kg/m^3) on the same packing";
+    if (s) p.until = kComparisonEndSmall;
     b.add("polystyrene", "density", "polystyrene", main);
     b.add("glass", "density", "glass", s ? "flip-small-glass" : "flip-glass");
   } else if (o.name == "interfaces") {
     p.summary = "initial interfaces: A (translated, flat bottom layer), B (trimmed, then flipped), C (flipped)";
+    if (s) p.until = kComparisonEndSmall;
     b.add("A", "interface", "A", s ? "flip-small-a" : "flip-a");
     b.add("B", "interface", "B", s ? "flip-small-b" : "flip-b");
     b.add("C", "interface", "C", main);
   } else if (o.name == "restitution") {
-    p.summary = "restitution e = 1.0, 0.95, 0.8, 0.5, 0.2, 0.05 on the main run (snapshots at 0.125 and 0.25 s: Fig. 20)";
-    p.until = kRestitutionEnd;
-    p.strip_times = {0.125, 0.25};
+    p.summary = s ? "restitution e = 1.0, 0.95, 0.8, 0.5, 0.2, 0.05 on the small main run (snapshots at 0.075 and 0.125 s)"
+                  : "restitution e = 1.0, 0.95, 0.8, 0.5, 0.2, 0.05 on the main run (snapshots at 0.125 and 0.25 s: Fig. 20)";
+    p.until = s ? kComparisonEndSmall : kRestitutionEnd;
+    p.strip_times = s ? std::vector<double>{0.075, 0.125} : std::vector<double>{0.125, 0.25};
     for (const char *e : {"1.0", "0.95", "0.8", "0.5", "0.2", "0.05"}) {
       StudyMember &m = b.add(fmt::format("e-{}", e), "restitution", fmt::format("e = {}", e), main,
                              {fmt::format("contacts.restitution={}", e)});
       m.value = std::stod(e);
     }
   } else if (o.name == "bands") {
-    p.summary = s ? "the banded run, small: glass 210 um grains in 2 mm coloured bands (bands-small) to 0.3 s"
+    p.summary = s ? "the banded run, small: glass 210 um grains in 2 mm coloured bands (bands-small) to 0.15 s"
                   : "the banded run: glass 210 um grains in 2 mm coloured bands (bands) to 0.7 s";
+    if (s) p.until = kComparisonEndSmall;
     b.add("bands", "bands", "bands", s ? "bands-small" : "bands");
   }
 }
@@ -172,10 +179,10 @@ const StudyMember *StudyPlan::reference() const {
 
 std::vector<std::pair<std::string, std::string>> studyNames() {
   return {{"main", "the main run (flip to 0.7 s; --small: flip-small-long to 0.3 s)"},
-          {"density", "polystyrene vs glass"},
-          {"interfaces", "initial interfaces A, B, C"},
-          {"restitution", "e = 1.0, 0.95, 0.8, 0.5, 0.2, 0.05 to 0.25 s"},
-          {"bands", "the banded run (bands; --small: bands-small)"},
+          {"density", "polystyrene vs glass (--small: to 0.15 s)"},
+          {"interfaces", "initial interfaces A, B, C (--small: to 0.15 s)"},
+          {"restitution", "e = 1.0, 0.95, 0.8, 0.5, 0.2, 0.05 to 0.25 s (--small: to 0.15 s)"},
+          {"bands", "the banded run (bands; --small: bands-small to 0.15 s)"},
           {"solvers", "contact and pressure solvers: time per step, sweeps, differences (flip-small, 10 ms)"},
           {"accuracy", "accuracy knobs alone: cost against error (flip-small, 50 ms)"}};
 }
