@@ -8,7 +8,9 @@
 //    the overflow colour runs serially. Work is cut into chunks whose bounds depend only on the
 //    row count, residual sums are merged in chunk order: the result is bit-identical for any
 //    number of workers.
+#if defined(__SSE2__)
 #include <emmintrin.h>
+#endif
 
 #include <cmath>
 #include <span>
@@ -48,9 +50,15 @@ inline double normalVelocity(const ContactRow &r, const Vec2 *v) {
 }
 
 // max(x, 0) as one maxsd: x > 0 ? x : +0 (NaN and -0 give +0). GCC 12 compiles the same ternary to a
-// conditional jump, whose outcome flips from sweep to sweep under over-relaxation; the mispredictions
-// cost ~13 % of a sweep (BM_SweepFloor against BM_SweepFloorBranchless, bench/README.md).
-inline double projectNonNegative(double x) { return _mm_cvtsd_f64(_mm_max_sd(_mm_set_sd(x), _mm_setzero_pd())); }
+// conditional jump, whose outcome flips from sweep to sweep under over-relaxation; those
+// mispredictions were two thirds of a sweep (5.69 -> 1.78 ms on the 160k packing, bench/README.md).
+inline double projectNonNegative(double x) {
+#if defined(__SSE2__)
+  return _mm_cvtsd_f64(_mm_max_sd(_mm_set_sd(x), _mm_setzero_pd()));
+#else
+  return x > 0.0 ? x : 0.0;  // same result; other targets may or may not branch
+#endif
+}
 
 // The per-row update, shared by the Gauss-Seidel solvers and the floor benchmark. Returns |dP|.
 inline double solveRow(ContactRow &r, Vec2 *v, const double *inv_m, double omega) {
