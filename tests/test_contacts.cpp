@@ -216,9 +216,6 @@ TEST(Contacts, ColouringIsValid) {
   EXPECT_EQ(small.begin.back(), rows.size());
 }
 
-// From one state, a step with each solver: the velocities of a frictionless step are unique (the
-// problem is strictly convex in v), so all sweep orders reach the same v to the tolerance. Longer
-// runs are not comparable: a settling heap is chaotic and amplifies 1e-10 differences.
 // `start` continued for `steps` steps with another solver at tolerance 1e-10 (warm start kept).
 World continueWith(const World &start, ContactSolverKind kind, int max_sweeps, int steps) {
   Scene s = start.scene;
@@ -233,6 +230,9 @@ World continueWith(const World &start, ContactSolverKind kind, int max_sweeps, i
   return w;
 }
 
+// From one state, a step with each solver: the velocities of a frictionless step are unique (the
+// problem is strictly convex in v), so all sweep orders reach the same v to the tolerance. Longer
+// runs are not comparable: a settling heap is chaotic and amplifies 1e-10 differences.
 TEST(Contacts, SolversAgree) {
   const World start = settlingHeap();
   std::vector<World> worlds;

@@ -104,8 +104,7 @@ ContactSolveStats JacobiSolver::solve(std::span<ContactRow> rows, const Colourin
       double ds = 0, ps = 0;
       for (std::size_t q = b; q < e; ++q) {
         ContactRow &r = rp[q];
-        double pn = r.p - step[q] * (normalVelocity(r, vp) + r.bias);
-        pn = projectNonNegative(pn);
+        const double pn = projectNonNegative(r.p - step[q] * (normalVelocity(r, vp) + r.bias));
         ds += std::fabs(pn - r.p);
         ps += pn;
         r.p = pn;
@@ -205,8 +204,7 @@ ContactSolveStats ApgdSolver::solve(std::span<ContactRow> rows, const Colouring 
         double dd = 0, ds = 0, ps = 0, gd = 0;
         for (std::size_t q = b; q < e; ++q) {
           if (gradient) g[q] = normalVelocity(rp[q], vy) + rp[q].bias;
-          double pn = y[q] - t * g[q];
-          pn = projectNonNegative(pn);
+          const double pn = projectNonNegative(y[q] - t * g[q]);
           xn[q] = pn;
           dd += (pn - y[q]) * (pn - y[q]);
           ds += std::fabs(pn - x[q]);

@@ -63,25 +63,24 @@ void physics(Builder &b, const StudyOptions &o) {
   const std::string main = s ? "flip-small-long" : "flip";
   StudyPlan &p = b.plan;
   p.kind = StudyKind::Physics;
+  if (s && o.name != "main") p.until = kComparisonEndSmall;  // the small comparison studies
   if (o.name == "main") {
     p.summary = s ? "the small main run: ~10k polystyrene grains flipped (flip-small-long) to 0.3 s"
                   : "the paper's main run: 160k polystyrene grains flipped (flip) to 0.7 s";
     b.add("main", "main", "main", main);
   } else if (o.name == "density") {
     p.summary = "density: polystyrene (1050 kg/m^3) vs glass (2500 kg/m^3) on the same packing";
-    if (s) p.until = kComparisonEndSmall;
     b.add("polystyrene", "density", "polystyrene", main);
     b.add("glass", "density", "glass", s ? "flip-small-glass" : "flip-glass");
   } else if (o.name == "interfaces") {
     p.summary = "initial interfaces: A (translated, flat bottom layer), B (trimmed, then flipped), C (flipped)";
-    if (s) p.until = kComparisonEndSmall;
     b.add("A", "interface", "A", s ? "flip-small-a" : "flip-a");
     b.add("B", "interface", "B", s ? "flip-small-b" : "flip-b");
     b.add("C", "interface", "C", main);
   } else if (o.name == "restitution") {
     p.summary = s ? "restitution e = 1.0, 0.95, 0.8, 0.5, 0.2, 0.05 on the small main run (snapshots at 0.075 and 0.125 s)"
                   : "restitution e = 1.0, 0.95, 0.8, 0.5, 0.2, 0.05 on the main run (snapshots at 0.125 and 0.25 s: Fig. 20)";
-    p.until = s ? kComparisonEndSmall : kRestitutionEnd;
+    if (!s) p.until = kRestitutionEnd;
     p.strip_times = s ? std::vector<double>{0.075, 0.125} : std::vector<double>{0.125, 0.25};
     for (const char *e : {"1.0", "0.95", "0.8", "0.5", "0.2", "0.05"}) {
       StudyMember &m = b.add(fmt::format("e-{}", e), "restitution", fmt::format("e = {}", e), main,
@@ -91,7 +90,6 @@ void physics(Builder &b, const StudyOptions &o) {
   } else if (o.name == "bands") {
     p.summary = s ? "the banded run, small: glass 210 um grains in 2 mm coloured bands (bands-small) to 0.15 s"
                   : "the banded run: glass 210 um grains in 2 mm coloured bands (bands) to 0.7 s";
-    if (s) p.until = kComparisonEndSmall;
     b.add("bands", "bands", "bands", s ? "bands-small" : "bands");
   }
 }
