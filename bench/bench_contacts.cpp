@@ -190,7 +190,7 @@ void applyAll(std::span<const ContactRow> rows, std::vector<Vec2> &v, std::span<
   for (const ContactRow &r : rows) applyImpulse(r, v.data(), inv_mass.data());
 }
 
-void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers) {
+void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers, SweepKernel kernel) {
   std::string err;
   const ContactFixture *f = fixture(err);
   if (!f) { state.SkipWithError(err.c_str()); return; }
@@ -200,7 +200,7 @@ void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers) {
   std::vector<Vec2> v = f->v_free;
   applyAll(rows, v, im);
   const double omega = f->solve.relaxation;
-  ColouredGS coloured;
+  ColouredGS coloured(kernel);
   StripGS strip;
   Stopwatch sw;
   for (auto _ : state) {
@@ -284,7 +284,7 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   state.counters["cpu_ns_per_update"] = sweeps > 0 ? 1e9 * sw.cpu / (sweeps * static_cast<double>(rows.size())) : 0.0;
 }
 
-void BM_SweepFloor(benchmark::State &state, int workers) {
+void BM_SweepFloor(benchmark::State &state, int workers, SweepKernel kernel) {
   std::string err;
   const ContactFixture *f = fixture(err);
   if (!f) { state.SkipWithError(err.c_str()); return; }
@@ -297,6 +297,7 @@ void BM_SweepFloor(benchmark::State &state, int workers) {
   for (auto &vk : v) applyAll(rows, vk, im);
   const double omega = f->solve.relaxation;
   const std::size_t n = rows.size();
+  const std::vector<uint32_t> &cb = f->colouring.begin;
   std::vector<double> partial(2 * workers, 0.0);
   Stopwatch sw;
   for (auto _ : state) {
@@ -304,14 +305,19 @@ void BM_SweepFloor(benchmark::State &state, int workers) {
       tbb::parallel_for(tbb::blocked_range<int>(0, workers, 1),
                         [&](const tbb::blocked_range<int> &r) {
                           for (int k = r.begin(); k < r.end(); ++k) {
-                            Vec2 *vk = v[k].data();
-                            double dsum = 0, psum = 0;
-                            for (std::size_t q = n * k / workers, e = n * (k + 1) / workers; q < e; ++q) {
-                              dsum += solveRow(rows[q], vk, im.data(), omega);
-                              psum += rows[q].p;
+                            // The sweep's kernel on worker k's rows, cut at colour bounds (the
+                            // vector kernel needs each call's rows to share no grain).
+                            const uint32_t q0 = uint32_t(n * k / workers), q1 = uint32_t(n * (k + 1) / workers);
+                            double sums[2] = {0, 0};
+                            for (std::size_t c = 0; c + 1 < cb.size(); ++c) {
+                              const uint32_t b = std::max(cb[c], q0), e = std::min(cb[c + 1], q1);
+                              const bool overflow = c + 2 == cb.size();  // serial: rows may share grains
+                              if (b < e)
+                                sweepColourRange(overflow ? SweepKernel::Scalar : kernel, rows.data(), b, e,
+                                                 v[k].data(), im.data(), omega, sums);
                             }
-                            partial[2 * k] = dsum;
-                            partial[2 * k + 1] = psum;
+                            partial[2 * k] = sums[0];
+                            partial[2 * k + 1] = sums[1];
                           }
                         },
                         tbb::static_partitioner{});
@@ -331,14 +337,21 @@ const bool registered = [] {
   using benchmark::RegisterBenchmark;
   for (int w : {1, 2})
     RegisterBenchmark(fmt::format("BM_Detect/{}", w).c_str(), BM_Detect, w)->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
+  const SweepKernel best = bestSweepKernel();
   for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip})
     for (int w : {1, 2}) {
       if (k == SolverKind::Sequential && w > 1) continue;  // one thread by construction
-      RegisterBenchmark(fmt::format("BM_ContactSweep/{}/{}", solverName(k), w).c_str(), BM_ContactSweep, k, w)
+      RegisterBenchmark(fmt::format("BM_ContactSweep/{}/{}", solverName(k), w).c_str(), BM_ContactSweep, k, w, best)
           ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
     }
+  // The coloured sweep with the one-row-at-a-time kernel, beside the vector one (same results).
+  if (best != SweepKernel::Scalar)
+    for (int w : {1, 2})
+      RegisterBenchmark(fmt::format("BM_ContactSweep/coloured-scalar/{}", w).c_str(), BM_ContactSweep,
+                        SolverKind::Coloured, w, SweepKernel::Scalar)
+          ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
   for (int w : {1, 2})
-    RegisterBenchmark(fmt::format("BM_SweepFloor/{}", w).c_str(), BM_SweepFloor, w)
+    RegisterBenchmark(fmt::format("BM_SweepFloor/{}", w).c_str(), BM_SweepFloor, w, best)
         ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
   for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip, SolverKind::Jacobi, SolverKind::Apgd})
     for (bool warm : {false, true})

@@ -4,6 +4,7 @@
 #include <tbb/task_arena.h>
 
 #include <cmath>
+#include <cstring>
 #include <set>
 
 #include "engine/setup.hpp"
@@ -217,6 +218,46 @@ TEST(Contacts, ColouringIsValid) {
 }
 
 // `start` continued for `steps` steps with another solver at tolerance 1e-10 (warm start kept).
+// The vector kernel of the coloured sweep (four rows at once) against the one-row kernel on the
+// same rows: the same operations in the same order, so impulses, velocities and the sweep count
+// must agree to the last bit, with a wall row among every few groups of four and with an overflow
+// colour (a colour budget of 2), whose rows share grains and must go one at a time.
+TEST(Contacts, VectorSweepKernelIsBitIdenticalToScalar) {
+  if (bestSweepKernel() == SweepKernel::Scalar) GTEST_SKIP() << "this CPU runs the scalar kernel only";
+  const World w = settlingHeap();
+  const ContactState &c = w.contacts;
+  std::size_t walls = 0;
+  for (const ContactRow &r : c.rows) walls += r.j < 0;
+  ASSERT_GT(walls, 0u);
+  ContactSolveParams prm;
+  prm.tolerance = 1e-10;
+  prm.max_sweeps = 5000;
+  prm.relaxation = 1.8;
+  std::vector<ContactRow> recoloured = c.rows, scratch;
+  Colouring small;
+  colourContacts(recoloured, w.grains.size(), 2, small, scratch);
+  ASSERT_GT(small.overflowSize(), 0u);
+  struct Case { const char *name; const std::vector<ContactRow> &rows; const Colouring &col; };
+  for (const Case &cs : {Case{"scene colouring", c.rows, c.colouring}, Case{"budget 2", recoloured, small}}) {
+    std::vector<ContactRow> rs = cs.rows, rv = cs.rows;
+    for (ContactRow &r : rs) r.p = 0;
+    for (ContactRow &r : rv) r.p = 0;
+    std::vector<Vec2> vs = w.grains.v, vv = w.grains.v;
+    for (Vec2 &v : vs) v.y -= 1e-4;  // an impulse to resolve: one step of gravity
+    for (Vec2 &v : vv) v.y -= 1e-4;
+    const ContactSolveStats ss = ColouredGS(SweepKernel::Scalar).solve(rs, cs.col, vs, w.grains.inv_mass, prm);
+    const ContactSolveStats sv = ColouredGS(SweepKernel::Avx2).solve(rv, cs.col, vv, w.grains.inv_mass, prm);
+    std::printf("%s: %zu rows (%zu walls), %d colours + %u overflow: %d / %d sweeps, residual %.17g / %.17g\n",
+                cs.name, rs.size(), walls, cs.col.parallelColours(), cs.col.overflowSize(), ss.sweeps, sv.sweeps,
+                ss.residual, sv.residual);
+    EXPECT_GT(ss.sweeps, 10);
+    EXPECT_EQ(ss.sweeps, sv.sweeps) << cs.name;
+    EXPECT_EQ(std::memcmp(&ss.residual, &sv.residual, sizeof(double)), 0) << cs.name;
+    EXPECT_EQ(std::memcmp(rs.data(), rv.data(), rs.size() * sizeof(ContactRow)), 0) << cs.name << ": impulses";
+    EXPECT_EQ(std::memcmp(vs.data(), vv.data(), vs.size() * sizeof(Vec2)), 0) << cs.name << ": velocities";
+  }
+}
+
 World continueWith(const World &start, ContactSolverKind kind, int max_sweeps, int steps) {
   Scene s = start.scene;
   s.contacts.solver = kind;

@@ -32,6 +32,8 @@ namespace {
 // Chunk bounds depend only on the colour's size: a chunk is >= kMinChunk rows, at most kChunks per colour.
 constexpr uint32_t kChunks = 16, kMinChunk = 256;
 
+// body(begin, end, partial sums, independent): `independent` says that no two of the rows share a
+// grain (false for the serial overflow colour).
 template <class Body>
 void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&body) {
   const int n_par = col.parallelColours();
@@ -45,11 +47,11 @@ void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&bo
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, chunks, 1),
                       [&](const tbb::blocked_range<uint32_t> &rc) {
                         for (uint32_t k = rc.begin(); k < rc.end(); ++k)
-                          body(b + uint64_t(n) * k / chunks, b + uint64_t(n) * (k + 1) / chunks, part + 2 * k);
+                          body(b + uint64_t(n) * k / chunks, b + uint64_t(n) * (k + 1) / chunks, part + 2 * k, true);
                       },
                       tbb::static_partitioner{});
   }
-  body(col.begin[n_par], col.begin[n_par + 1], &partial[std::size_t(n_par) * kChunks * 2]);
+  body(col.begin[n_par], col.begin[n_par + 1], &partial[std::size_t(n_par) * kChunks * 2], false);
 }
 }  // namespace
 
@@ -58,14 +60,8 @@ std::pair<double, double> ColouredGS::sweep(std::span<ContactRow> rows, const Co
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
-  forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *out) {
-    double dsum = 0, psum = 0;
-    for (uint32_t k = b; k < e; ++k) {
-      dsum += solveRow(rp[k], vp, im, omega);
-      psum += rp[k].p;
-    }
-    out[0] = dsum;
-    out[1] = psum;
+  forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *out, bool independent) {
+    sweepColourRange(independent ? kernel_ : SweepKernel::Scalar, rp, b, e, vp, im, omega, out);  // out: {0, 0}
   });
   double dsum = 0, psum = 0;  // merged in chunk order: independent of the worker count
   for (std::size_t k = 0; k < partial_.size(); k += 2) { dsum += partial_[k]; psum += partial_[k + 1]; }
@@ -78,7 +74,7 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring 
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
-  forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *) {
+  forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *, bool) {
     for (uint32_t k = b; k < e; ++k) applyImpulse(rp[k], vp, im);
   });
   st.converged = rows.empty();

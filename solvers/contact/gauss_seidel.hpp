@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "engine/contacts.hpp"
+#include "solvers/contact/colour_sweep.hpp"
 
 namespace gg {
 
@@ -100,14 +101,17 @@ class SequentialGS {
 
 class ColouredGS {
  public:
+  explicit ColouredGS(SweepKernel kernel = bestSweepKernel()) : kernel_(kernel) {}
   ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &colouring, std::span<Vec2> v,
                           std::span<const double> inv_mass, const ContactSolveParams &prm);
   // One sweep (no warm start, no stopping test); returns {sum|dP|, sum P}. For benchmarks.
   std::pair<double, double> sweep(std::span<ContactRow> rows, const Colouring &colouring, std::span<Vec2> v,
                                   std::span<const double> inv_mass, double omega);
   static constexpr bool kNeedsColouring = true;
+  SweepKernel kernel() const { return kernel_; }
 
  private:
+  SweepKernel kernel_;
   std::vector<double> partial_;  // per-chunk partial sums (scratch kept across sweeps)
 };
 
