@@ -81,6 +81,9 @@ struct RunArgs {
 std::string stageList(const World &w) {
   std::string s;
   for (Stage st : composedStages(w)) s += fmt::format("{}{}", s.empty() ? "" : ", ", stageName(st));
+  // The coloured sweep's kernel is picked for the CPU at run time; say which, as it sets the speed.
+  if (const auto *gs = std::get_if<ColouredGS>(&w.contacts.solver))
+    s += fmt::format(" (coloured sweep: {} kernel)", sweepKernelName(gs->kernel()));
   return s;
 }
 
