@@ -11,22 +11,11 @@ namespace gg {
 
 namespace {
 
-void sweepScalar(ContactRow *rows, uint32_t b, uint32_t e, Vec2 *v, const double *inv_m, double omega,
-                 double sums[2]) {
-  double dsum = sums[0], psum = sums[1];
-  for (uint32_t k = b; k < e; ++k) {
-    dsum += solveRow(rows[k], v, inv_m, omega);
-    psum += rows[k].p;
-  }
-  sums[0] = dsum;
-  sums[1] = psum;
-}
-
 #if GG_HAVE_AVX2_KERNEL
 // Four rows per iteration, lanes in row order. Each operation is the one solveRow does, on the
 // same operands in the same order; GCC and clang do not contract a*b+c into an FMA here because
 // the target has none. The grains' velocities are loaded and stored as (x, y) pairs. Rows left
-// over, or four with a wall among them, go through solveRow inlined here (no call: see the end).
+// over, or four with a wall among them, go through solveRows inlined here (no call: see the end).
 __attribute__((target("avx2"))) void sweepAvx2(ContactRow *rows, uint32_t b, uint32_t e, Vec2 *v,
                                                const double *inv_m, double omega, double sums[2]) {
   double dsum = sums[0], psum = sums[1];
@@ -41,10 +30,7 @@ __attribute__((target("avx2"))) void sweepAvx2(ContactRow *rows, uint32_t b, uin
     const int32_t i0 = r[0].i, i1 = r[1].i, i2 = r[2].i, i3 = r[3].i;
     const int32_t j0 = r[0].j, j1 = r[1].j, j2 = r[2].j, j3 = r[3].j;
     if ((j0 | j1 | j2 | j3) < 0) {  // a wall row among the four: rare, done one by one
-      for (uint32_t q = k; q < k + 4; ++q) {
-        dsum += solveRow(rows[q], v, inv_m, omega);
-        psum += rows[q].p;
-      }
+      solveRows(rows, k, k + 4, v, inv_m, omega, dsum, psum);
       continue;
     }
     // Rows are 32 bytes: [i j | nx ny | w_inv bias | p]. Transpose the four 8-byte fields.
@@ -112,10 +98,7 @@ __attribute__((target("avx2"))) void sweepAvx2(ContactRow *rows, uint32_t b, uin
     dsum += dl[2]; psum += pl[2];
     dsum += dl[3]; psum += pl[3];
   }
-  for (; k < e; ++k) {
-    dsum += solveRow(rows[k], v, inv_m, omega);
-    psum += rows[k].p;
-  }
+  solveRows(rows, k, e, v, inv_m, omega, dsum, psum);
   sums[0] = dsum;
   sums[1] = psum;
   // GCC 12 emits no vzeroupper for a target("avx2") function in a plain x86-64 build: without this
@@ -141,7 +124,10 @@ void sweepColourRange(SweepKernel kernel, ContactRow *rows, uint32_t b, uint32_t
 #if GG_HAVE_AVX2_KERNEL
   if (kernel == SweepKernel::Avx2) return sweepAvx2(rows, b, e, v, inv_m, omega, sums);
 #endif
-  sweepScalar(rows, b, e, v, inv_m, omega, sums);
+  double dsum = sums[0], psum = sums[1];  // in registers: through `sums`, which might alias the rows, every row would store
+  solveRows(rows, b, e, v, inv_m, omega, dsum, psum);
+  sums[0] = dsum;
+  sums[1] = psum;
 }
 
 }  // namespace gg

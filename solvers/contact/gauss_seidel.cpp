@@ -17,10 +17,7 @@ ContactSolveStats SequentialGS::solve(std::span<ContactRow> rows, const Colourin
   st.converged = rows.empty();
   while (!rows.empty() && st.sweeps < prm.max_sweeps) {
     double dsum = 0, psum = 0;
-    for (ContactRow &r : rows) {
-      dsum += solveRow(r, vp, im, prm.relaxation);
-      psum += r.p;
-    }
+    solveRows(rows.data(), 0, static_cast<uint32_t>(rows.size()), vp, im, prm.relaxation, dsum, psum);
     ++st.sweeps;
     st.residual = relativeChange(dsum, psum);
     if (st.residual < prm.tolerance) { st.converged = true; break; }

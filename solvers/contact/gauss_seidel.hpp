@@ -80,6 +80,17 @@ inline double solveRow(ContactRow &r, Vec2 *v, const double *inv_m, double omega
   return std::fabs(dp);
 }
 
+// solveRow over rows [b, e) in order, adding |dP| to dsum and P to psum row by row: the loop of the
+// sequential sweep and of the coloured sweep's one-row kernel. Always inlined, so that inside the
+// AVX2 kernel it is compiled as AVX code rather than called as SSE code.
+[[gnu::always_inline]] inline void solveRows(ContactRow *rows, uint32_t b, uint32_t e, Vec2 *v, const double *inv_m,
+                                             double omega, double &dsum, double &psum) {
+  for (uint32_t k = b; k < e; ++k) {
+    dsum += solveRow(rows[k], v, inv_m, omega);
+    psum += rows[k].p;
+  }
+}
+
 // Applies the rows' current impulses to the velocities (warm start).
 inline void applyImpulse(const ContactRow &r, Vec2 *v, const double *inv_m) {
   const double ai = r.p * inv_m[r.i];
