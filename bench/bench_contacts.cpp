@@ -209,10 +209,7 @@ void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers, Swee
       switch (kind) {
         case SolverKind::Sequential: {  // SequentialGS::solve's sweep
           double dsum = 0, psum = 0;
-          for (ContactRow &r : rows) {
-            dsum += solveRow(r, v.data(), im.data(), omega);
-            psum += r.p;
-          }
+          solveRows(rows.data(), 0, static_cast<uint32_t>(rows.size()), v.data(), im.data(), omega, dsum, psum);
           sums = {dsum, psum};
           break;
         }
