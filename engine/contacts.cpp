@@ -73,12 +73,19 @@ void binGrains(const Grains &g, const CellBox &box, double side_min, CellList &c
 
 namespace {
 
-// Builds the row of a candidate pair or wall, or returns false if it is not active.
+// Builds the row of a candidate pair or wall, or returns false if it is not active. Raw pointers,
+// not the Grains' vectors: a push_back into `out` could alias them, so through references every
+// candidate would reload each vector's data pointer.
 struct RowMaker {
-  const Grains &g;
+  const Vec2 *x, *v;
+  const double *radius, *inv_mass;
   const DetectParams &prm;
   const WarmStart &warm;
   double inv_h;
+
+  RowMaker(const Grains &g, const DetectParams &p, const WarmStart &w)
+      : x(g.x.data()), v(g.v.data()), radius(g.radius.data()), inv_mass(g.inv_mass.data()), prm(p), warm(w),
+        inv_h(1.0 / p.h) {}
 
   bool activate(double gap, double u, double &bias) const {
     if (gap >= prm.margin) return false;
@@ -95,34 +102,41 @@ struct RowMaker {
       bias = std::min(prm.restitution * std::min(u, 0.0), prm.beta * gap * inv_h);
     return true;
   }
+  // Centres closer than the reach r_a + r_b + margin. The sum is formed in this order in pair() too,
+  // so that the filter and the row agree to the last bit.
+  bool within(uint32_t a, uint32_t b) const {
+    const Vec2 d = x[b] - x[a];
+    const double reach = radius[a] + radius[b] + prm.margin;
+    return dot(d, d) < reach * reach;
+  }
   void pair(uint32_t a, uint32_t b, std::vector<ContactRow> &out) const {
     int32_t i = static_cast<int32_t>(std::min(a, b)), j = static_cast<int32_t>(std::max(a, b));
-    Vec2 d = g.x[j] - g.x[i];
-    double dist2 = dot(d, d), reach = g.radius[i] + g.radius[j] + prm.margin;
+    Vec2 d = x[j] - x[i];
+    double dist2 = dot(d, d), reach = radius[i] + radius[j] + prm.margin;
     if (dist2 >= reach * reach) return;
     double dist = std::sqrt(dist2);
     if (dist <= 0.0) return;  // coincident centres have no normal; validation refuses such input
     Vec2 n = (1.0 / dist) * d;
-    double gap = dist - g.radius[i] - g.radius[j], u = dot(g.v[j] - g.v[i], n), bias;
+    double gap = dist - radius[i] - radius[j], u = dot(v[j] - v[i], n), bias;
     if (!activate(gap, u, bias)) return;
     out.push_back({i, j, static_cast<float>(n.x), static_cast<float>(n.y),
-                   static_cast<float>(1.0 / (g.inv_mass[i] + g.inv_mass[j])), static_cast<float>(bias),
+                   static_cast<float>(1.0 / (inv_mass[i] + inv_mass[j])), static_cast<float>(bias),
                    warm.lookup(i, j)});
   }
   void wall(uint32_t a, int32_t w, double gap, Vec2 n, std::vector<ContactRow> &out) const {
-    double u = -dot(g.v[a], n), bias;
+    double u = -dot(v[a], n), bias;
     if (!activate(gap, u, bias)) return;
     int32_t i = static_cast<int32_t>(a);
     out.push_back({i, w, static_cast<float>(n.x), static_cast<float>(n.y),
-                   static_cast<float>(1.0 / g.inv_mass[a]), static_cast<float>(bias), warm.lookup(i, w)});
+                   static_cast<float>(1.0 / inv_mass[a]), static_cast<float>(bias), warm.lookup(i, w)});
   }
   void walls(uint32_t a, std::vector<ContactRow> &out) const {
-    const Vec2 x = g.x[a];
-    const double r = g.radius[a];
-    wall(a, kWallLeft, x.x - r, {-1, 0}, out);
-    wall(a, kWallRight, prm.box.width - x.x - r, {1, 0}, out);
-    wall(a, kWallBottom, x.y - r, {0, -1}, out);
-    wall(a, kWallTop, prm.box.height - x.y - r, {0, 1}, out);
+    const Vec2 xa = x[a];
+    const double r = radius[a];
+    wall(a, kWallLeft, xa.x - r, {-1, 0}, out);
+    wall(a, kWallRight, prm.box.width - xa.x - r, {1, 0}, out);
+    wall(a, kWallBottom, xa.y - r, {0, -1}, out);
+    wall(a, kWallTop, prm.box.height - xa.y - r, {0, 1}, out);
   }
 };
 
@@ -132,34 +146,50 @@ constexpr int kRowsPerStrip = 2;
 
 void detectContacts(const Grains &g, const CellList &c, const DetectParams &prm, const WarmStart &warm,
                     std::vector<ContactRow> &rows, std::vector<uint32_t> *strip_begin, DetectScratch *scratch) {
-  const RowMaker make{g, prm, warm, 1.0 / prm.h};
+  const RowMaker make{g, prm, warm};
   const int n_strips = (c.ny + kRowsPerStrip - 1) / kRowsPerStrip;
   DetectScratch local;
   std::vector<std::vector<ContactRow>> &strip_rows = (scratch ? *scratch : local).strips;
   strip_rows.resize(n_strips);
+  const uint32_t *cell_start = c.cell_start.data(), *grains = c.grains.data();
   tbb::parallel_for(0, n_strips, [&](int s) {
     std::vector<ContactRow> &out = strip_rows[s];
     out.clear();
-    out.reserve(static_cast<std::size_t>(c.cell_start[std::min(c.ny, (s + 1) * kRowsPerStrip) * c.nx] -
-                                         c.cell_start[s * kRowsPerStrip * c.nx]) * 3);
+    out.reserve(static_cast<std::size_t>(cell_start[std::min(c.ny, (s + 1) * kRowsPerStrip) * c.nx] -
+                                         cell_start[s * kRowsPerStrip * c.nx]) * 3);
+    std::vector<uint32_t> near;  // candidates of one grain within reach, in stencil order
     for (int cy = s * kRowsPerStrip; cy < std::min(c.ny, (s + 1) * kRowsPerStrip); ++cy)
       for (int cx = 0; cx < c.nx; ++cx) {
         const int cell = cy * c.nx + cx;
         // A grain binned off the edge cells is at least a cell side (>= d_max + margin) from every
         // wall, so its gap to any wall is >= the margin: only edge cells look for walls.
         const bool edge = cx == 0 || cy == 0 || cx == c.nx - 1 || cy == c.ny - 1;
-        // Forward half of the 3x3 stencil, so that each pair is found once.
-        const int nb[4][2] = {{cx + 1, cy}, {cx - 1, cy + 1}, {cx, cy + 1}, {cx + 1, cy + 1}};
-        for (uint32_t ka = c.cell_start[cell]; ka < c.cell_start[cell + 1]; ++ka) {
-          const uint32_t a = c.grains[ka];
+        // Forward half of the 3x3 stencil, so that each pair is found once: the later grains of this
+        // cell and the cell to the right (contiguous, cells are row-major), then the three cells
+        // above, left to right (contiguous too).
+        const uint32_t same_end = cell_start[cx + 1 < c.nx ? cell + 2 : cell + 1];
+        uint32_t up_begin = 0, up_end = 0;
+        if (cy + 1 < c.ny) {
+          const int up = cell + c.nx;
+          up_begin = cell_start[cx > 0 ? up - 1 : up];
+          up_end = cell_start[cx + 1 < c.nx ? up + 2 : up + 1];
+        }
+        for (uint32_t ka = cell_start[cell]; ka < cell_start[cell + 1]; ++ka) {
+          const uint32_t a = grains[ka];
           if (prm.walls && edge) make.walls(a, out);
-          for (uint32_t kb = ka + 1; kb < c.cell_start[cell + 1]; ++kb) make.pair(a, c.grains[kb], out);
-          for (const auto &q : nb) {
-            if (q[0] < 0 || q[0] >= c.nx || q[1] >= c.ny) continue;
-            const int other = q[1] * c.nx + q[0];
-            for (uint32_t kb = c.cell_start[other]; kb < c.cell_start[other + 1]; ++kb)
-              make.pair(a, c.grains[kb], out);
+          // Filter without branching (whether a candidate is within reach is a coin toss that a
+          // branch predictor loses), then build the rows of the few that are.
+          near.resize((same_end - ka - 1) + (up_end - up_begin));
+          std::size_t n = 0;
+          for (uint32_t kb = ka + 1; kb < same_end; ++kb) {
+            near[n] = grains[kb];
+            n += make.within(a, grains[kb]);
           }
+          for (uint32_t kb = up_begin; kb < up_end; ++kb) {
+            near[n] = grains[kb];
+            n += make.within(a, grains[kb]);
+          }
+          for (std::size_t k = 0; k < n; ++k) make.pair(a, near[k], out);
         }
       }
   });
