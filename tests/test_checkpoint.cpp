@@ -280,6 +280,17 @@ TEST(Checkpoint, OtherSceneIsRefusedLaterEndAccepted) {
   longer.time.end = 2.0;
   longer.output.checkpoint_interval = 5;
   EXPECT_EQ(stateHash(restoreWorld(longer, c)), stateHash(w));
+  EXPECT_EQ(resumeChanges(longer, c), "");
+  // The preconditioner's refresh policy may change (a slow pressure solve late in a long run), and
+  // the change is named: it alters the pressure within the CG tolerance.
+  Scene refresh = withGasSolver(PressureSolverKind::CgLagged);
+  World wl = freshWorld(refresh);
+  steps(wl, 3);
+  const Checkpoint cl = decodeCheckpoint(checkpointBytes(wl), "memory");
+  refresh.gas.lag = 20;
+  refresh.gas.refresh_iterations = 12;
+  EXPECT_EQ(stateHash(restoreWorld(refresh, cl)), stateHash(wl));
+  EXPECT_EQ(resumeChanges(refresh, cl), "gas.lag 7 -> 20, gas.refresh_iterations 0 -> 12");
   // A stored hash that the restored state does not reproduce is refused too.
   Checkpoint wrong = c;
   wrong.pressure[7] += 1.0;

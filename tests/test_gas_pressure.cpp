@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <numeric>
 #include <random>
 #include <vector>
 
@@ -355,6 +356,47 @@ TEST(GasPressure, ExtrapolatedGuessChangesIterationsNotTheResult) {
   EXPECT_LT(relDiff(r2.p, r0.p), 1e-9);
   EXPECT_LT(r1.iterations, r0.iterations);
   EXPECT_LT(r2.iterations, r0.iterations);
+}
+
+// gas.refresh_iterations: a solve that needs more than N iterations makes the next one refactorise,
+// so that solve starts from an exact factor of its own matrix (1 or 2 iterations at round-off); the
+// count-based refresh is pushed out of reach (lag 1000). The pressures agree with the run without it
+// to the solver tolerance.
+TEST(GasPressure, IterationTriggeredRefreshRenewsTheLaggedFactor) {
+  const CellBox box{0.014, 0.017};
+  const double h = 1e-5;
+  const int limit = 3;
+  struct Run { std::vector<double> p; std::vector<int> iterations; };
+  auto run = [&](int refresh) {
+    Grains g = gapPacking(box, 4e-3, 13, 0.05);
+    GasSettings s = gasSettings(40, PressureSolverKind::CgLagged);
+    s.tolerance = 1e-12;
+    s.lag = 1000;
+    s.refresh_iterations = refresh;
+    GasPhase gas(s, box, g);
+    Run r;
+    for (int n = 0; n < 40; ++n) {
+      for (std::size_t i = 0; i < g.size(); ++i) g.x[i] += 5.0 * h * g.v[i];  // the matrix ages faster
+      gas.smooth(g);
+      const PressureSolveStatus st = gas.solvePressure(h);
+      EXPECT_TRUE(st.ok) << st.message;
+      r.iterations.push_back(st.iterations);
+    }
+    r.p.assign(gas.pressure().begin(), gas.pressure().end());
+    return r;
+  };
+  const Run off = run(0), on = run(limit);
+  auto total = [](const std::vector<int> &v) { return std::accumulate(v.begin(), v.end(), 0); };
+  const int over_off = static_cast<int>(std::count_if(off.iterations.begin(), off.iterations.end(),
+                                                      [&](int it) { return it > limit; }));
+  std::printf("  cg-lagged, lag 1000, 40 steps: iterations %d without refresh (%d solves > %d), %d with "
+              "refresh_iterations = %d; rel. diff of p %.2e\n", total(off.iterations), over_off, limit,
+              total(on.iterations), limit, relDiff(on.p, off.p));
+  EXPECT_GT(over_off, 0);  // the stale factor really slows CG down, so the refresh is exercised
+  for (std::size_t n = 0; n + 1 < on.iterations.size(); ++n)
+    if (on.iterations[n] > limit) EXPECT_LE(on.iterations[n + 1], 2) << "solve " << n + 1;
+  EXPECT_LT(total(on.iterations), total(off.iterations));
+  EXPECT_LT(relDiff(on.p, off.p), 1e-9);  // as for the guess orders above
 }
 
 // The discrete equation of MODEL §5 written row by row, independently of the column-wise assembly:

@@ -62,6 +62,7 @@ void validate(const GasSettings &s, const CellBox &box, int ny) {
   if (!(s.tolerance > 0)) bad("gas.tolerance", s.tolerance, "must be > 0 (-)");
   if (s.max_iterations < 1) bad("gas.max_iterations", s.max_iterations, "must be >= 1 (-)");
   if (s.lag < 1) bad("gas.lag", s.lag, "must be >= 1 (steps)");
+  if (s.refresh_iterations < 0) bad("gas.refresh_iterations", s.refresh_iterations, "must be >= 0 (-; 0 = off)");
 }
 
 // The grid of the settings, after checking them (throws SceneError).

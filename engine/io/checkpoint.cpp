@@ -364,21 +364,42 @@ Checkpoint readCheckpoint(const fs::path &file) {
   return decodeCheckpoint(s.str(), file.string());
 }
 
-void checkSceneMatches(const Scene &scene, const Checkpoint &c) {
-  Scene stored;
+namespace {
+Scene storedScene(const Checkpoint &c) {
   try {
-    stored = parseScene(c.scene_toml, "the checkpoint's scene");
+    return parseScene(c.scene_toml, "the checkpoint's scene");
   } catch (const SceneError &e) {
     throw CheckpointError(fmt::format("the checkpoint's scene does not parse: {}", e.what()));
   }
+}
+}  // namespace
+
+void checkSceneMatches(const Scene &scene, const Checkpoint &c) {
+  Scene stored = storedScene(c);
   stored.time.end = scene.time.end;
   stored.output.checkpoint_interval = scene.output.checkpoint_interval;
   stored.output.progress_interval = scene.output.progress_interval;
+  stored.gas.lag = scene.gas.lag;
+  stored.gas.refresh_iterations = scene.gas.refresh_iterations;
   const std::string a = sceneToToml(scene), b = sceneToToml(stored);
   if (a != b)
     throw CheckpointError("the scene differs from the one the checkpoint was made with (only time.end, "
-                          "output.checkpoint_interval and output.progress_interval may change on a resume): " +
+                          "output.checkpoint_interval, output.progress_interval, gas.lag and "
+                          "gas.refresh_iterations may change on a resume): " +
                           firstDifference(a, b));
+}
+
+std::string resumeChanges(const Scene &scene, const Checkpoint &c) {
+  const Scene stored = storedScene(c);
+  std::string out;
+  auto note = [&](const char *key, int was, int now) {
+    if (was != now) out += fmt::format("{}{} {} -> {}", out.empty() ? "" : ", ", key, was, now);
+  };
+  if (scene.gas.enabled && scene.gas.solver == PressureSolverKind::CgLagged) {
+    note("gas.lag", stored.gas.lag, scene.gas.lag);
+    note("gas.refresh_iterations", stored.gas.refresh_iterations, scene.gas.refresh_iterations);
+  }
+  return out;
 }
 
 World restoreWorld(const Scene &scene, const Checkpoint &c) {

@@ -78,8 +78,13 @@ Checkpoint readCheckpoint(const std::filesystem::path &file);
 
 // Throws CheckpointError naming the first field where `scene` differs from the checkpoint's scene.
 // time.end, output.checkpoint_interval and output.progress_interval may differ (a resume may run
-// further; the wall-clock settings change nothing in the state).
+// further; the wall-clock settings change nothing in the state), and so may gas.lag and
+// gas.refresh_iterations (when cg-lagged refreshes its preconditioner: a long run whose pressure
+// solve slowed down can continue with another policy; its pressure then differs from the
+// uninterrupted run's within gas.tolerance, so the trajectory is no longer bit-identical).
 void checkSceneMatches(const Scene &scene, const Checkpoint &c);
+// The tolerated changes that do alter the trajectory, e.g. "gas.lag 50 -> 20"; empty when none.
+std::string resumeChanges(const Scene &scene, const Checkpoint &c);
 // The World of the checkpoint under `scene` (checked with checkSceneMatches): grains, warm start,
 // gas state and counters restored, then the state hash checked against the stored one. The grains
 // are taken as stored, without the input checks of fresh grains (a mid-run state may overlap).

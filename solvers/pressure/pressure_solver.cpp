@@ -244,15 +244,19 @@ struct CgSolver {
   PressureSolveStatus solve(const PressureMatrix &A, const Vec &b, Vec &x) { return runCg(cg, A, b, x, x0, "cg"); }
 };
 
-// cg-lagged: CHOLMOD factor refreshed every `lag` solves (the first solve included), CG on top.
+// cg-lagged: CHOLMOD factor refreshed every `lag` solves (the first solve included), and after a
+// solve that needed more than `refresh_iterations` iterations (> 0), CG on top. The refresh is
+// due when solves % lag == 0, so a solve that asks for one sets solves = 0: the checkpoint's
+// counter carries the request.
 struct CgLaggedSolver {
   DirectFactor factor;
   Eigen::ConjugateGradient<PressureMatrix, Eigen::Lower | Eigen::Upper, LaggedCholmodPreconditioner> cg;
   Vec x0;
-  int lag;
+  int lag, refresh_iterations;
   long solves = 0;
   std::vector<double> factor_values;  // A's values at the last refresh, for checkpoints
-  explicit CgLaggedSolver(const GasSettings &s) : factor(s.supernodal), lag(std::max(1, s.lag)) {
+  explicit CgLaggedSolver(const GasSettings &s)
+      : factor(s.supernodal), lag(std::max(1, s.lag)), refresh_iterations(std::max(0, s.refresh_iterations)) {
     cg.setTolerance(s.tolerance);
     cg.setMaxIterations(s.max_iterations);
   }
@@ -270,7 +274,9 @@ struct CgLaggedSolver {
         return failed(fmt::format("cg-lagged: preconditioner factorisation failed, status {}", factor.status()));
       }
     }
-    return runCg(cg, A, b, x, x0, "cg-lagged");
+    PressureSolveStatus st = runCg(cg, A, b, x, x0, "cg-lagged");
+    if (refresh_iterations > 0 && st.iterations > refresh_iterations) solves = 0;
+    return st;
   }
 };
 

@@ -142,6 +142,9 @@ int resumeCommand(const RunArgs &a, std::size_t workers) {
       throw SceneError(a.has_until ? "--until" : "time.end", fmt::format("{}", scene.time.end),
                        fmt::format("the checkpoint is at t = {:.9g} s (step {}): the end time may not lie before it", c.t, c.step));
     world.emplace(restoreWorld(scene, c));
+    if (const std::string changed = resumeChanges(scene, c); !changed.empty())
+      std::cerr << "gasgrain run: note: resuming with " << changed
+                << ": the pressure differs from the uninterrupted run's within gas.tolerance (not bit-identical)\n";
     checkRunOutputs(dir, c);
     resume.state = std::move(c.driver);
     resume.series_bytes = c.series_bytes;

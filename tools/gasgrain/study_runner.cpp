@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <iostream>
 #include <optional>
 #include <sstream>
 
@@ -133,6 +134,9 @@ MemberRunResult runMemberIn(const fs::path &dir, const Scene &scene, const Membe
   if (status.state == MemberState::Partial) {
     Checkpoint c = readCheckpoint(checkpointFile(dir));
     World w = restoreWorld(scene, c);
+    if (const std::string changed = resumeChanges(scene, c); !changed.empty())
+      std::cerr << "gasgrain study: note: " << dir.string() << ": resuming with " << changed
+                << ": the pressure differs from the uninterrupted run's within gas.tolerance (not bit-identical)\n";
     checkRunOutputs(dir, c);
     const Json prev = readRunSummary(dir);
     if (prev.numberAt("final_step") == static_cast<double>(c.step)) {
