@@ -399,6 +399,7 @@ Scene everyFieldChanged() {
   a.tolerance = 1e-12;
   a.max_iterations = 500;
   a.lag = 7;
+  a.refresh_iterations = 9;
   a.guess_order = 2;
   a.theta = 0.75;
   a.linearised = true;
