@@ -306,10 +306,10 @@ struct GasPhase::Impl {
   // Extrapolation in time of the pressures so far, of the order the scene asks for and the history
   // allows. The direct solvers ignore it.
   void setGuess(Eigen::VectorXd &x) const {
-    const int order = std::min(s.guess_order, history);
-    if (order >= 2)
+    const int guess = std::min(s.guess_order, history);
+    if (guess >= 2)
       x = 3.0 * (p - p1) + p2;
-    else if (order == 1)
+    else if (guess == 1)
       x = 2.0 * p - p1;
     else
       x = p;  // same size: no allocation
