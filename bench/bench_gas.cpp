@@ -8,8 +8,7 @@
 //                                                    grains advance by h v and are re-smoothed between
 //                                                    steps (untimed), so the matrix evolves
 //                                                    (cg_lagged_N: refresh every N steps; _guess0 / _guess2:
-//                                                    initial guess p^n / quadratic, default linear;
-//                                                    _single: the factor applied in single precision)
+//                                                    initial guess p^n / quadratic, default linear)
 //
 // Grids: 160 across (the paper, 160 x 194), 320 (320 x 389) and 640 (640 x 777). Each pressure
 // benchmark reports `ms_per_step` (wall) and `cpu_ms_per_step` (calling thread), and
@@ -134,15 +133,13 @@ StepTime cholmodReference(int nx) {
   return t;
 }
 
-void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supernodal, int lag, int guess = -1,
-                     bool single = false) {
+void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supernodal, int lag, int guess = -1) {
   const int nx = static_cast<int>(state.range(0));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
   const StepTime ref = cholmodReference(nx);
   Grains g = paperGrains();
   GasSettings gs = settings(nx, kind, supernodal, lag);
   if (guess >= 0) gs.guess_order = guess;  // otherwise the scene default
-  gs.single_precision_factor = single;
   GasPhase gas(gs, kPaperCell, g);
   // Past the first steps' transient (fewer on the big grids, where a CG step takes seconds); any
   // window of `lag` consecutive solves holds exactly one refresh.
@@ -204,11 +201,5 @@ BENCHMARK_CAPTURE(BM_PressureStep, cg_lagged_50_guess0, PressureSolverKind::CgLa
     ->ArgsProduct({GAS_SMALL_GRIDS})->ArgName("nx")->UseManualTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_PressureStep, cg_lagged_50_guess2, PressureSolverKind::CgLagged, false, 50, 2)
     ->ArgsProduct({GAS_SMALL_GRIDS})->ArgName("nx")->UseManualTime()->Unit(benchmark::kMillisecond);
-// The lagged factor applied in single precision by gasgrain's own triangular solves
-// (gas.single_precision_factor), lag 50 and 10.
-BENCHMARK_CAPTURE(BM_PressureStep, cg_lagged_50_single, PressureSolverKind::CgLagged, false, 50, -1, true)
-    ->ArgsProduct({GAS_SMALL_GRIDS})->ArgName("nx")->UseManualTime()->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_PressureStep, cg_lagged_single, PressureSolverKind::CgLagged, false, 10, -1, true)
-    ->ArgsProduct({GAS_ALL_GRIDS})->ArgName("nx")->UseManualTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace

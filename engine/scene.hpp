@@ -126,9 +126,6 @@ struct GasSettings {
   // cg-lagged: also refactorise before the next solve when a solve needed more than this many CG
   // iterations; 0 = only every `lag` steps (-). The factor ages faster once the grains move fast.
   int refresh_iterations = 0;
-  // cg-lagged (simplicial): apply the lagged factor with L rounded to single precision, by our own
-  // triangular solves instead of CHOLMOD's (fewer bytes streamed per CG iteration) (-).
-  bool single_precision_factor = false;
   // cg, cg-lagged: initial guess extrapolated in time from the last pressures, 0 = p^n, 1 = linear
   // (2p^n - p^(n-1)), 2 = quadratic (3p^n - 3p^(n-1) + p^(n-2)) (-). Only the iteration count
   // depends on it. flip-small to 30 ms (cg-lagged): 6.32 / 5.61 / 5.81 iterations per step; the

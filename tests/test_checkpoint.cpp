@@ -158,12 +158,6 @@ Scene withGasSolver(PressureSolverKind k) {
   return s;
 }
 
-Scene withSinglePrecisionFactor() {
-  Scene s = withGasSolver(PressureSolverKind::CgLagged);
-  s.gas.single_precision_factor = true;  // the float copy is rebuilt from the saved matrix values
-  return s;
-}
-
 Scene withContactSolver(ContactSolverKind k) {
   Scene s = smallScene(false);
   s.contacts.solver = k;
@@ -181,8 +175,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Resume,
                                            ResumeCase{"gas_cholmod", withGasSolver(PressureSolverKind::Cholmod), 130},
                                            ResumeCase{"gas_umfpack", withGasSolver(PressureSolverKind::Umfpack), 130},
                                            ResumeCase{"gas_cg", withGasSolver(PressureSolverKind::Cg), 130},
-                                           ResumeCase{"gas_cg_lagged", withGasSolver(PressureSolverKind::CgLagged), 130},
-                                           ResumeCase{"gas_cg_lagged_single", withSinglePrecisionFactor(), 130}),
+                                           ResumeCase{"gas_cg_lagged", withGasSolver(PressureSolverKind::CgLagged), 130}),
                          [](const auto &param_info) { return std::string(param_info.param.name); });
 
 // What the checkpoint stores beyond positions, velocities and p matters: leaving out the warm start

@@ -304,10 +304,9 @@ TEST(GasPressure, SymmetricSolversAgreeWithMovingGrains) {
   // stale factor (lag 10: steps 2..5 reuse step 1's).
   const CellBox box{0.014, 0.017};
   Grains g = gapPacking(box, 4e-3, 13, 0.05);
-  auto run = [&](PressureSolverKind kind, bool single) {
+  auto run = [&](PressureSolverKind kind) {
     GasSettings s = gasSettings(40, kind);
     s.tolerance = 1e-13;
-    s.single_precision_factor = single;
     GasPhase gas(s, box, g);
     for (int n = 0; n < 5; ++n) {
       const PressureSolveStatus st = gas.solvePressure(1e-5);
@@ -315,34 +314,12 @@ TEST(GasPressure, SymmetricSolversAgreeWithMovingGrains) {
     }
     return std::vector<double>(gas.pressure().begin(), gas.pressure().end());
   };
-  const std::vector<double> ref = run(PressureSolverKind::Cholmod, false);
+  const std::vector<double> ref = run(PressureSolverKind::Cholmod);
   EXPECT_GT(maxAbs(ref), 1.0);  // the source term really made pressure
-  struct Case { PressureSolverKind kind; bool single; const char *name; };
-  for (Case c : {Case{PressureSolverKind::Cg, false, "cg"}, Case{PressureSolverKind::CgLagged, false, "cg-lagged"},
-                 Case{PressureSolverKind::CgLagged, true, "cg-lagged, single-precision factor"}}) {
-    const double d = relDiff(run(c.kind, c.single), ref);
-    std::printf("  %-34s with moving grains: rel. diff %.3e\n", c.name, d);
+  for (PressureSolverKind kind : {PressureSolverKind::Cg, PressureSolverKind::CgLagged}) {
+    const double d = relDiff(run(kind), ref);
+    std::printf("  %-9s with moving grains: rel. diff %.3e\n", pressureSolverName(kind), d);
     EXPECT_LT(d, 1e-8);
-  }
-}
-
-// The single-precision copy of the lagged factor is a preconditioner close to the exact one: right
-// after a refresh, CG on that same matrix converges in a few iterations, where the double factor
-// needs one (float rounding leaves ~1e-7 of the error per application).
-TEST(GasPressure, SinglePrecisionFactorIsANearExactPreconditioner) {
-  const CellBox box{0.014, 0.017};
-  Grains g = gapPacking(box, 4e-3, 13, 0.05);
-  for (bool single : {false, true}) {
-    GasSettings s = gasSettings(40, PressureSolverKind::CgLagged);
-    s.tolerance = 1e-12;
-    s.single_precision_factor = single;
-    GasPhase gas(s, box, g);
-    const PressureSolveStatus st = gas.solvePressure(1e-5);  // the first solve refreshes the factor
-    ASSERT_TRUE(st.ok) << st.message;
-    std::printf("  %s factor: %d CG iterations to 1e-12 right after the refresh\n", single ? "single" : "double",
-                st.iterations);
-    EXPECT_LE(st.iterations, single ? 3 : 1);
-    EXPECT_GE(st.iterations, 1);
   }
 }
 

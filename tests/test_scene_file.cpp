@@ -400,7 +400,6 @@ Scene everyFieldChanged() {
   a.max_iterations = 500;
   a.lag = 7;
   a.refresh_iterations = 9;
-  a.single_precision_factor = true;
   a.guess_order = 2;
   a.theta = 0.75;
   a.linearised = true;

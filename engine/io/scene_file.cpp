@@ -435,7 +435,6 @@ const std::vector<Field> &fields() {
       field("gas", "max_iterations", &S::gas, &GasSettings::max_iterations),
       field("gas", "lag", &S::gas, &GasSettings::lag),
       field("gas", "refresh_iterations", &S::gas, &GasSettings::refresh_iterations),
-      field("gas", "single_precision_factor", &S::gas, &GasSettings::single_precision_factor),
       field("gas", "guess_order", &S::gas, &GasSettings::guess_order),
       field("gas", "theta", &S::gas, &GasSettings::theta),
       field("gas", "linearised", &S::gas, &GasSettings::linearised),

@@ -57,7 +57,6 @@ class CholmodFactor : public Decomp {
     std::copy_n(static_cast<const double *>(X_->x), n, x);
     return true;
   }
-  const cholmod_factor *factor() const { return this->m_cholmodFactor; }
 
  private:
   cholmod_dense *X_ = nullptr, *Y_ = nullptr, *E_ = nullptr;
@@ -92,69 +91,9 @@ class DirectFactor {
   int status() const {
     return std::visit([](auto &f) { return f->cholmod().status; }, f_);
   }
-  const cholmod_factor *factor() const {
-    return std::visit([](auto &f) { return f->factor(); }, f_);
-  }
 
  private:
   std::variant<std::unique_ptr<SimplicialFactor>, std::unique_ptr<SupernodalFactor>> f_;
-};
-
-// A simplicial LDL^T factor of CHOLMOD (P A P^T = L D L^T) copied with L in single precision and
-// applied by plain triangular solves in double: a preconditioner need not be exact (CG corrects it),
-// and its solves stream L, so 8 instead of 12 bytes per entry and two passes instead of CHOLMOD's
-// three. Deterministic: the same operations in a fixed order.
-class FloatLdlt {
- public:
-  // False when the factor is not a real simplicial LDL^T with int indices.
-  bool build(const cholmod_factor *L) {
-    if (!L || L->is_super || L->is_ll || L->xtype != CHOLMOD_REAL || L->itype != CHOLMOD_INT) return false;
-    const int n = static_cast<int>(L->n);
-    const int *Lp = static_cast<const int *>(L->p), *Li = static_cast<const int *>(L->i),
-              *Lnz = static_cast<const int *>(L->nz), *perm = static_cast<const int *>(L->Perm);
-    const double *Lx = static_cast<const double *>(L->x);
-    perm_.assign(perm, perm + n);
-    col_.assign(1, 0);
-    row_.clear();
-    val_.clear();
-    d_inv_.resize(n);
-    for (int j = 0; j < n; ++j) {
-      const int p0 = Lp[j];
-      if (Lnz[j] < 1 || Li[p0] != j) return false;  // the diagonal (D_jj) comes first in its column
-      d_inv_[j] = 1.0 / Lx[p0];
-      for (int p = p0 + 1; p < p0 + Lnz[j]; ++p) {
-        row_.push_back(Li[p]);
-        val_.push_back(static_cast<float>(Lx[p]));
-      }
-      col_.push_back(static_cast<int>(row_.size()));
-    }
-    y_.resize(n);
-    return true;
-  }
-  // x = P^T L^-T D^-1 L^-1 P b.
-  void solve(const double *b, double *x) {
-    const int n = static_cast<int>(perm_.size());
-    double *y = y_.data();
-    const int *row = row_.data(), *col = col_.data();
-    const float *val = val_.data();
-    for (int k = 0; k < n; ++k) y[k] = b[perm_[k]];
-    for (int j = 0; j < n; ++j) {
-      const double yj = y[j];
-      for (int p = col[j]; p < col[j + 1]; ++p) y[row[p]] -= val[p] * yj;
-      y[j] = yj * d_inv_[j];
-    }
-    for (int j = n - 1; j >= 0; --j) {
-      double s = y[j];
-      for (int p = col[j]; p < col[j + 1]; ++p) s -= val[p] * y[row[p]];
-      y[j] = s;
-    }
-    for (int k = 0; k < n; ++k) x[perm_[k]] = y[k];
-  }
-
- private:
-  std::vector<int> perm_, col_, row_;
-  std::vector<float> val_;
-  std::vector<double> d_inv_, y_;
 };
 
 // Eigen preconditioner concept around a DirectFactor owned by CgLaggedSolver: compute/factorize are
@@ -170,8 +109,7 @@ class LaggedCholmodPreconditioner {
   template <typename M>
   explicit LaggedCholmodPreconditioner(const M &) {}
 
-  // With `single` non-null, the preconditioner applies that single-precision copy instead.
-  void attach(DirectFactor *f, FloatLdlt *single, int n) { factor_ = f; single_ = single; n_ = n; }
+  void attach(DirectFactor *f, int n) { factor_ = f; n_ = n; }
   Eigen::Index rows() const { return n_; }
   Eigen::Index cols() const { return n_; }
   template <typename M>
@@ -185,10 +123,7 @@ class LaggedCholmodPreconditioner {
   void _solve_impl(const Rhs &b, Dest &x) const {
     const Eigen::Ref<const Vec> bb(b);
     x.resize(n_);
-    if (single_)
-      single_->solve(bb.data(), x.data());
-    else if (!factor_->solveInto(bb.data(), x.data(), n_))
-      x = bb;  // fall back to no preconditioning
+    if (!factor_->solveInto(bb.data(), x.data(), n_)) x = bb;  // fall back to no preconditioning
   }
   template <typename Rhs>
   Eigen::Solve<LaggedCholmodPreconditioner, Rhs> solve(const Eigen::MatrixBase<Rhs> &b) const {
@@ -198,7 +133,6 @@ class LaggedCholmodPreconditioner {
 
  private:
   DirectFactor *factor_ = nullptr;
-  FloatLdlt *single_ = nullptr;
   int n_ = 0;
 };
 
@@ -316,29 +250,26 @@ struct CgSolver {
 // counter carries the request.
 struct CgLaggedSolver {
   DirectFactor factor;
-  FloatLdlt single;         // gas.single_precision_factor: L in float, our triangular solves
-  bool use_single = false;
   Eigen::ConjugateGradient<PressureMatrix, Eigen::Lower | Eigen::Upper, LaggedCholmodPreconditioner> cg;
   Vec x0;
   int lag, refresh_iterations;
   long solves = 0;
   std::vector<double> factor_values;  // A's values at the last refresh, for checkpoints
   explicit CgLaggedSolver(const GasSettings &s)
-      : factor(s.supernodal), use_single(s.single_precision_factor && !s.supernodal), lag(std::max(1, s.lag)),
-        refresh_iterations(std::max(0, s.refresh_iterations)) {
+      : factor(s.supernodal), lag(std::max(1, s.lag)), refresh_iterations(std::max(0, s.refresh_iterations)) {
     cg.setTolerance(s.tolerance);
     cg.setMaxIterations(s.max_iterations);
   }
   static constexpr PressureSystem system = PressureSystem::Symmetric;
   bool analyze(const PressureMatrix &A) {
-    cg.preconditioner().attach(&factor, use_single ? &single : nullptr, static_cast<int>(A.rows()));
+    cg.preconditioner().attach(&factor, static_cast<int>(A.rows()));
     x0.resize(A.rows());
     return factor.analyze(A);
   }
   PressureSolveStatus solve(const PressureMatrix &A, const Vec &b, Vec &x) {
     if (solves++ % lag == 0) {
       factor_values.assign(A.valuePtr(), A.valuePtr() + A.nonZeros());
-      if (!refresh(A)) {
+      if (!factor.factorize(A)) {
         solves = 0;  // retry the refresh next step
         return failed(fmt::format("cg-lagged: preconditioner factorisation failed, status {}", factor.status()));
       }
@@ -346,9 +277,6 @@ struct CgLaggedSolver {
     PressureSolveStatus st = runCg(cg, A, b, x, x0, "cg-lagged");
     if (refresh_iterations > 0 && st.iterations > refresh_iterations) solves = 0;
     return st;
-  }
-  bool refresh(const PressureMatrix &A) {
-    return factor.factorize(A) && (!use_single || single.build(factor.factor()));
   }
 };
 
@@ -366,7 +294,7 @@ bool restoreSolver(CgLaggedSolver &s, PressureMatrix &A, const PressureSolver::S
   if (st.solves % s.lag == 0) return true;  // the next solve refreshes the factor anyway
   if (st.factor_values.size() != static_cast<std::size_t>(A.nonZeros())) return false;
   std::copy(st.factor_values.begin(), st.factor_values.end(), A.valuePtr());
-  return s.refresh(A);
+  return s.factor.factorize(A);
 }
 template <class S>
 bool restoreSolver(S &, PressureMatrix &, const PressureSolver::State &st) {
