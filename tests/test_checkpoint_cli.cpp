@@ -315,5 +315,24 @@ TEST_F(CheckpointCli, BadCheckpointIsRefusedAndNothingChanges) {
   EXPECT_EQ(count, 21);  // every 10 steps, 0 .. 200
 }
 
+// The one edit of scene.toml a resume accepts that alters the state: cg-lagged's refresh policy. It
+// continues, and says that the pressure now differs from the uninterrupted run's.
+TEST_F(CheckpointCli, ChangedRefreshPolicyResumesWithANote) {
+  const fs::path run = tmp_->path / "policy";
+  Result r = gasgrain({"run", scenePath(), "--out", run.string(), "--until", "0.001", "--quiet"}, tmp_->path / "policy0");
+  ASSERT_EQ(r.rc, 0) << r.err;
+  std::string scene = slurp(run / "scene.toml");
+  ASSERT_NE(scene.find("solver = \"cg-lagged\""), std::string::npos) << scene;
+  const std::size_t at = scene.find("refresh_iterations = 0");
+  ASSERT_NE(at, std::string::npos) << scene;
+  scene.replace(at, 22, "refresh_iterations = 4");
+  std::ofstream(run / "scene.toml", std::ios::trunc) << scene;
+  r = gasgrain({"run", "--resume", run.string(), "--until", "0.002", "--quiet"}, tmp_->path / "policy1");
+  EXPECT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("note: resuming with gas.refresh_iterations 0 -> 4"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("not bit-identical"), std::string::npos) << r.err;
+  EXPECT_EQ(checkpointStep(run), 200);
+}
+
 }  // namespace
 }  // namespace gg

@@ -246,7 +246,9 @@ void addRunCommand(CLI::App &app) {
   cmd->add_option("--resume", args->resume,
                   "Continue the run in DIR from its checkpoint (DIR/checkpoints/checkpoint.bin), bit-identically to "
                   "a run that was never stopped; series.csv is continued from the checkpoint's row. A corrupt or "
-                  "truncated checkpoint, or a scene.toml that no longer matches it, is refused (exit 2)")
+                  "truncated checkpoint, or a scene.toml that no longer matches it, is refused (exit 2); only "
+                  "gas.lag and gas.refresh_iterations may be edited there (cg-lagged's refresh policy: the pressure "
+                  "then differs within gas.tolerance, and the resume says so)")
       ->type_name("DIR");
   cmd->add_option("--until", args->until,
                   "End at this simulated time instead of the scene's time.end (s); with --resume, extends the run")
