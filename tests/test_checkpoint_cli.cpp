@@ -331,6 +331,7 @@ TEST_F(CheckpointCli, ChangedRefreshPolicyResumesWithANote) {
   EXPECT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.err.find("note: resuming with gas.refresh_iterations 0 -> 4"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("not bit-identical"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("contacts.relaxation"), std::string::npos) << r.err;  // unchanged: not named
   EXPECT_EQ(checkpointStep(run), 200);
 }
 

@@ -381,20 +381,22 @@ void checkSceneMatches(const Scene &scene, const Checkpoint &c) {
   stored.output.progress_interval = scene.output.progress_interval;
   stored.gas.lag = scene.gas.lag;
   stored.gas.refresh_iterations = scene.gas.refresh_iterations;
+  stored.contacts.relaxation = scene.contacts.relaxation;
   const std::string a = sceneToToml(scene), b = sceneToToml(stored);
   if (a != b)
     throw CheckpointError("the scene differs from the one the checkpoint was made with (only time.end, "
-                          "output.checkpoint_interval, output.progress_interval, gas.lag and "
-                          "gas.refresh_iterations may change on a resume): " +
+                          "output.checkpoint_interval, output.progress_interval, gas.lag, "
+                          "gas.refresh_iterations and contacts.relaxation may change on a resume): " +
                           firstDifference(a, b));
 }
 
 std::string resumeChanges(const Scene &scene, const Checkpoint &c) {
   const Scene stored = storedScene(c);
   std::string out;
-  auto note = [&](const char *key, int was, int now) {
+  auto note = [&](const char *key, auto was, auto now) {
     if (was != now) out += fmt::format("{}{} {} -> {}", out.empty() ? "" : ", ", key, was, now);
   };
+  note("contacts.relaxation", stored.contacts.relaxation, scene.contacts.relaxation);
   if (scene.gas.enabled && scene.gas.solver == PressureSolverKind::CgLagged) {
     note("gas.lag", stored.gas.lag, scene.gas.lag);
     note("gas.refresh_iterations", stored.gas.refresh_iterations, scene.gas.refresh_iterations);

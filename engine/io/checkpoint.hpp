@@ -78,10 +78,12 @@ Checkpoint readCheckpoint(const std::filesystem::path &file);
 
 // Throws CheckpointError naming the first field where `scene` differs from the checkpoint's scene.
 // time.end, output.checkpoint_interval and output.progress_interval may differ (a resume may run
-// further; the wall-clock settings change nothing in the state), and so may gas.lag and
-// gas.refresh_iterations (when cg-lagged refreshes its preconditioner: a long run whose pressure
-// solve slowed down can continue with another policy; its pressure then differs from the
-// uninterrupted run's within gas.tolerance, so the trajectory is no longer bit-identical).
+// further; the wall-clock settings change nothing in the state), and so may the solver knobs that
+// change the path to a solution but not the solution: gas.lag and gas.refresh_iterations (when
+// cg-lagged refreshes its preconditioner) and contacts.relaxation (the frictionless step's
+// velocities are unique, any factor in (0, 2) converges to them). A long run whose solve slowed
+// down can continue with other settings; its state then differs from the uninterrupted run's within
+// the solvers' tolerances, so the trajectory is no longer bit-identical.
 void checkSceneMatches(const Scene &scene, const Checkpoint &c);
 // The tolerated changes that do alter the trajectory, e.g. "gas.lag 50 -> 20"; empty when none.
 std::string resumeChanges(const Scene &scene, const Checkpoint &c);

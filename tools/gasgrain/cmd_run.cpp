@@ -144,7 +144,8 @@ int resumeCommand(const RunArgs &a, std::size_t workers) {
     world.emplace(restoreWorld(scene, c));
     if (const std::string changed = resumeChanges(scene, c); !changed.empty())
       std::cerr << "gasgrain run: note: resuming with " << changed
-                << ": the pressure differs from the uninterrupted run's within gas.tolerance (not bit-identical)\n";
+                << ": the state differs from the uninterrupted run's within the solver tolerances (not "
+                   "bit-identical)\n";
     checkRunOutputs(dir, c);
     resume.state = std::move(c.driver);
     resume.series_bytes = c.series_bytes;
@@ -247,8 +248,8 @@ void addRunCommand(CLI::App &app) {
                   "Continue the run in DIR from its checkpoint (DIR/checkpoints/checkpoint.bin), bit-identically to "
                   "a run that was never stopped; series.csv is continued from the checkpoint's row. A corrupt or "
                   "truncated checkpoint, or a scene.toml that no longer matches it, is refused (exit 2); only "
-                  "gas.lag and gas.refresh_iterations may be edited there (cg-lagged's refresh policy: the pressure "
-                  "then differs within gas.tolerance, and the resume says so)")
+                  "gas.lag, gas.refresh_iterations and contacts.relaxation may be edited there (solver knobs: the "
+                  "state then differs within the solver tolerances, and the resume says so)")
       ->type_name("DIR");
   cmd->add_option("--until", args->until,
                   "End at this simulated time instead of the scene's time.end (s); with --resume, extends the run")

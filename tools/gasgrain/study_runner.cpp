@@ -136,7 +136,8 @@ MemberRunResult runMemberIn(const fs::path &dir, const Scene &scene, const Membe
     World w = restoreWorld(scene, c);
     if (const std::string changed = resumeChanges(scene, c); !changed.empty())
       std::cerr << "gasgrain study: note: " << dir.string() << ": resuming with " << changed
-                << ": the pressure differs from the uninterrupted run's within gas.tolerance (not bit-identical)\n";
+                << ": the state differs from the uninterrupted run's within the solver tolerances (not "
+                   "bit-identical)\n";
     checkRunOutputs(dir, c);
     const Json prev = readRunSummary(dir);
     if (prev.numberAt("final_step") == static_cast<double>(c.step)) {
