@@ -102,19 +102,17 @@ struct RowMaker {
       bias = std::min(prm.restitution * std::min(u, 0.0), prm.beta * gap * inv_h);
     return true;
   }
-  // Centres closer than the reach r_a + r_b + margin. The sum is formed in this order in pair() too,
-  // so that the filter and the row agree to the last bit.
+  // Centres closer than the reach r_a + r_b + margin: the candidates pair() builds rows for.
   bool within(uint32_t a, uint32_t b) const {
     const Vec2 d = x[b] - x[a];
     const double reach = radius[a] + radius[b] + prm.margin;
     return dot(d, d) < reach * reach;
   }
+  // A candidate that passed within(a, b).
   void pair(uint32_t a, uint32_t b, std::vector<ContactRow> &out) const {
     int32_t i = static_cast<int32_t>(std::min(a, b)), j = static_cast<int32_t>(std::max(a, b));
     Vec2 d = x[j] - x[i];
-    double dist2 = dot(d, d), reach = radius[i] + radius[j] + prm.margin;
-    if (dist2 >= reach * reach) return;
-    double dist = std::sqrt(dist2);
+    double dist = std::sqrt(dot(d, d));
     if (dist <= 0.0) return;  // coincident centres have no normal; validation refuses such input
     Vec2 n = (1.0 / dist) * d;
     double gap = dist - radius[i] - radius[j], u = dot(v[j] - v[i], n), bias;
