@@ -315,8 +315,9 @@ TEST_F(CheckpointCli, BadCheckpointIsRefusedAndNothingChanges) {
   EXPECT_EQ(count, 21);  // every 10 steps, 0 .. 200
 }
 
-// The one edit of scene.toml a resume accepts that alters the state: cg-lagged's refresh policy. It
-// continues, and says that the pressure now differs from the uninterrupted run's.
+// An edit of scene.toml that a resume accepts although it alters the state (a solver knob, here
+// cg-lagged's refresh policy): it continues, and says that the state now differs from the
+// uninterrupted run's.
 TEST_F(CheckpointCli, ChangedRefreshPolicyResumesWithANote) {
   const fs::path run = tmp_->path / "policy";
   Result r = gasgrain({"run", scenePath(), "--out", run.string(), "--until", "0.001", "--quiet"}, tmp_->path / "policy0");

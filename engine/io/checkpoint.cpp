@@ -404,6 +404,14 @@ std::string resumeChanges(const Scene &scene, const Checkpoint &c) {
   return out;
 }
 
+std::string resumeNote(const Scene &scene, const Checkpoint &c) {
+  const std::string changed = resumeChanges(scene, c);
+  return changed.empty() ? changed
+                         : "resuming with " + changed +
+                               ": the state differs from the uninterrupted run's within the solver tolerances (not "
+                               "bit-identical)";
+}
+
 World restoreWorld(const Scene &scene, const Checkpoint &c) {
   checkSceneMatches(scene, c);
   // An empty World of the scene (pipeline, solvers, grid), then the stored state in place of the

@@ -87,6 +87,8 @@ Checkpoint readCheckpoint(const std::filesystem::path &file);
 void checkSceneMatches(const Scene &scene, const Checkpoint &c);
 // The tolerated changes that do alter the trajectory, e.g. "gas.lag 50 -> 20"; empty when none.
 std::string resumeChanges(const Scene &scene, const Checkpoint &c);
+// The sentence a resume prints about them ("resuming with ...: the state differs ..."); empty when none.
+std::string resumeNote(const Scene &scene, const Checkpoint &c);
 // The World of the checkpoint under `scene` (checked with checkSceneMatches): grains, warm start,
 // gas state and counters restored, then the state hash checked against the stored one. The grains
 // are taken as stored, without the input checks of fresh grains (a mid-run state may overlap).

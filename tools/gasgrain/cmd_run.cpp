@@ -142,10 +142,7 @@ int resumeCommand(const RunArgs &a, std::size_t workers) {
       throw SceneError(a.has_until ? "--until" : "time.end", fmt::format("{}", scene.time.end),
                        fmt::format("the checkpoint is at t = {:.9g} s (step {}): the end time may not lie before it", c.t, c.step));
     world.emplace(restoreWorld(scene, c));
-    if (const std::string changed = resumeChanges(scene, c); !changed.empty())
-      std::cerr << "gasgrain run: note: resuming with " << changed
-                << ": the state differs from the uninterrupted run's within the solver tolerances (not "
-                   "bit-identical)\n";
+    if (const std::string note = resumeNote(scene, c); !note.empty()) std::cerr << "gasgrain run: note: " << note << "\n";
     checkRunOutputs(dir, c);
     resume.state = std::move(c.driver);
     resume.series_bytes = c.series_bytes;

@@ -134,10 +134,8 @@ MemberRunResult runMemberIn(const fs::path &dir, const Scene &scene, const Membe
   if (status.state == MemberState::Partial) {
     Checkpoint c = readCheckpoint(checkpointFile(dir));
     World w = restoreWorld(scene, c);
-    if (const std::string changed = resumeChanges(scene, c); !changed.empty())
-      std::cerr << "gasgrain study: note: " << dir.string() << ": resuming with " << changed
-                << ": the state differs from the uninterrupted run's within the solver tolerances (not "
-                   "bit-identical)\n";
+    if (const std::string note = resumeNote(scene, c); !note.empty())
+      std::cerr << "gasgrain study: note: " << dir.string() << ": " << note << "\n";
     checkRunOutputs(dir, c);
     const Json prev = readRunSummary(dir);
     if (prev.numberAt("final_step") == static_cast<double>(c.step)) {
