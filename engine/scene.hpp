@@ -85,6 +85,9 @@ struct ContactSettings {
   // half the wall time of 1.0 (200 steps, same tolerance); the fixed point does not depend on it.
   // jacobi: the factor on the mass-split step (converges for 0 < w < 2); apgd: not used.
   double relaxation = 1.8;
+  // true: w follows the regime, starting from `relaxation`, by probes of neighbouring values on a
+  // ladder within [min(1, relaxation), 1.98] (engine/relaxation_control.hpp); GS solvers and jacobi.
+  bool adaptive_relaxation = false;
   double margin = 0.05;           // candidate gap margin delta, as a fraction of d_max (-)
   // Activation [MODEL §6]: with `predictive` every candidate pair within the margin is a row (open
   // ones as u+ >= -g/h), so no contact that closes within the step is missed, even one closed by

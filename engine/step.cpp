@@ -81,6 +81,8 @@ void solveContactsStage(World &w, const StepContext &ctx, StepProfile &prof) {
   prof.sweeps = st.sweeps;
   prof.residual = st.residual;
   prof.contacts_converged = st.converged;
+  prof.relaxation = ctx.solve.relaxation;
+  if (w.scene.contacts.adaptive_relaxation) c.relax.record(w.scene.contacts.relaxation, w.step, st.sweeps);
   c.warm.store(c.rows, w.grains.size());
 }
 
@@ -102,7 +104,9 @@ StepContext makeContext(const World &w) {
   ctx.detect = {ctx.h, std::max(s.contacts.margin * w.d_max, 2.0 * std::sqrt(vmax) * ctx.h),
                 s.contacts.restitution, s.contacts.predictive, s.contacts.activation_gamma, s.contacts.overlap_correction,
                 s.walls.enabled, s.cell};
-  ctx.solve = {s.contacts.tolerance, s.contacts.max_sweeps, s.contacts.relaxation};
+  ctx.solve = {s.contacts.tolerance, s.contacts.max_sweeps,
+               s.contacts.adaptive_relaxation ? w.contacts.relax.omegaForStep(s.contacts.relaxation, w.step)
+                                              : s.contacts.relaxation};
   ctx.max_displacement = std::sqrt(vmax) * ctx.h;
   return ctx;
 }

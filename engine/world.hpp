@@ -11,6 +11,7 @@
 #include "engine/contacts.hpp"
 #include "engine/gas/gas_phase.hpp"
 #include "engine/grains.hpp"
+#include "engine/relaxation_control.hpp"
 #include "engine/scene.hpp"
 #include "solvers/contact/contact_solver.hpp"
 
@@ -56,6 +57,7 @@ struct StepProfile {
   std::array<double, static_cast<int>(Stage::Count)> seconds{};  // wall time per stage (s)
   int sweeps = 0;               // Gauss-Seidel sweeps this step (-)
   double residual = 0.0;        // last relative impulse change (-)
+  double relaxation = 0.0;      // over-relaxation w of this step's contact solve (-)
   double max_displacement = 0.0;  // largest |v^n| h among the grains at the start of the step (m)
   bool contacts_converged = true;
   int pressure_iterations = 0;  // (-)
@@ -88,6 +90,7 @@ struct ContactState {
   DetectScratch detect_scratch;      // detection's per-strip buffers, reused every step
   WarmStart warm;
   ContactSolver solver;
+  RelaxationControl relax;           // adaptive w (contacts.adaptive_relaxation); idle otherwise
 };
 
 struct World {

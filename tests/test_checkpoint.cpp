@@ -9,8 +9,10 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <cstring>
 #include <sstream>
 
+#include "engine/io/atomic_file.hpp"
 #include "engine/io/checkpoint.hpp"
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
@@ -165,12 +167,20 @@ Scene withContactSolver(ContactSolverKind k) {
   return s;
 }
 
+// Adaptive w: the checkpoint (step 130) falls after a probe step (8k - 1) and its decision state.
+Scene adaptiveScene() {
+  Scene s = smallScene(false);
+  s.contacts.adaptive_relaxation = true;
+  return s;
+}
+
 INSTANTIATE_TEST_SUITE_P(Scenes, Resume,
                          ::testing::Values(ResumeCase{"dry", smallScene(false), 130},
                                            ResumeCase{"dry_sequential", withContactSolver(ContactSolverKind::Sequential), 130},
                                            ResumeCase{"dry_strip", withContactSolver(ContactSolverKind::Strip), 130},
                                            ResumeCase{"dry_jacobi", withContactSolver(ContactSolverKind::Jacobi), 130},
                                            ResumeCase{"dry_apgd", withContactSolver(ContactSolverKind::Apgd), 130},
+                                           ResumeCase{"dry_adaptive", adaptiveScene(), 130},
                                            ResumeCase{"rain", rainScene(), 130},
                                            ResumeCase{"gas_cholmod", withGasSolver(PressureSolverKind::Cholmod), 130},
                                            ResumeCase{"gas_umfpack", withGasSolver(PressureSolverKind::Umfpack), 130},
@@ -203,6 +213,59 @@ TEST(Checkpoint, WarmStartAndLaggedPreconditionerAreNeeded) {
   World refactored = restoreWorld(s, fresh_factor);
   steps(refactored, kSplit);
   EXPECT_NE(stateHash(refactored), stateHash(full));
+}
+
+// Adaptive w: the controller's state (level, pending probe, probe sums) is part of the run's state.
+TEST(Checkpoint, RelaxationControllerStateIsNeeded) {
+  const Scene s = adaptiveScene();
+  const int kSplit = 300;
+  World full = freshWorld(s);
+  steps(full, 2 * kSplit);
+  World half = freshWorld(s);
+  steps(half, kSplit);
+  const RelaxationControl &r = half.contacts.relax;
+  std::printf("controller at step %d: level %d, %d moves, probes %d down / %d up, last sweeps %d\n", kSplit, r.level,
+              r.moves, r.probes[0], r.probes[1], r.prev_sweeps);
+  ASSERT_NE(r, RelaxationControl{}) << "the test needs a controller that has left its initial state";
+  const Checkpoint c = decodeCheckpoint(checkpointBytes(half), "memory");
+  EXPECT_EQ(c.relax, r);
+  World resumed = restoreWorld(s, c);
+  steps(resumed, kSplit);
+  EXPECT_EQ(stateHash(resumed), stateHash(full));
+  World reset = restoreWorld(s, c);
+  reset.contacts.relax = RelaxationControl{};
+  steps(reset, kSplit);
+  EXPECT_NE(stateHash(reset), stateHash(full));
+}
+
+// A version-2 checkpoint (before the controller existed) is still read, with the controller in its
+// initial state: the same bytes less the controller's block, version 2, checksum redone.
+TEST(Checkpoint, VersionTwoIsReadWithAnInitialController) {
+  World w = freshWorld(smallScene(true));
+  steps(w, 20);
+  const std::string v3 = checkpointBytes(w);
+  World marked = restoreWorld(w.scene, decodeCheckpoint(v3, "memory"));
+  marked.contacts.relax.level_hi = 7;  // the block's fourth int32: locates the block
+  const std::string m = checkpointBytes(marked);
+  ASSERT_EQ(m.size(), v3.size());
+  const std::size_t at = std::mismatch(v3.begin(), v3.end(), m.begin()).first - v3.begin();
+  ASSERT_LT(at, v3.size());
+  const std::size_t block = at - 3 * sizeof(int32_t), block_bytes = 7 * sizeof(int32_t) + 2 * (sizeof(double) + sizeof(int32_t));
+  std::string v2 = v3.substr(0, block) + v3.substr(block + block_bytes);
+  v2.resize(v2.size() - 8);  // drop the checksum
+  const uint32_t version = 2;
+  const uint64_t payload = v2.size() - 24;
+  std::memcpy(v2.data() + 8, &version, sizeof version);
+  std::memcpy(v2.data() + 16, &payload, sizeof payload);
+  const uint64_t sum = fnv1a64(v2);
+  v2.append(reinterpret_cast<const char *>(&sum), sizeof sum);
+  const Checkpoint c = decodeCheckpoint(v2, "v2");
+  EXPECT_EQ(c.relax, RelaxationControl{});
+  EXPECT_EQ(stateHash(restoreWorld(w.scene, c)), stateHash(w));
+  std::string v1 = v2;
+  const uint32_t old = 1;
+  std::memcpy(v1.data() + 8, &old, sizeof old);
+  EXPECT_THROW(decodeCheckpoint(v1, "v1"), CheckpointError);
 }
 
 // --- refusals ------------------------------------------------------------------------------------

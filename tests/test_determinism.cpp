@@ -108,6 +108,7 @@ struct Case {
   const char *name;
   ContactSolverKind contacts;
   PressureSolverKind pressure;
+  bool adaptive = false;  // contacts.adaptive_relaxation
 };
 // Names the case in test listings and ctest's log (instead of gtest's raw bytes).
 void PrintTo(const Case &c, std::ostream *os) { *os << c.name; }
@@ -116,7 +117,8 @@ class Determinism : public ::testing::TestWithParam<Case> {};
 
 TEST_P(Determinism, SameStateHashFor1To4Workers) {
   const Case &c = GetParam();
-  const Scene s = coupledScene(c.contacts, c.pressure);
+  Scene s = coupledScene(c.contacts, c.pressure);
+  s.contacts.adaptive_relaxation = c.adaptive;
   std::vector<WorkerRun> runs;
   for (int workers = 1; workers <= 4; ++workers) {
     runs.push_back(runWith(workers, s));
@@ -142,7 +144,8 @@ INSTANTIATE_TEST_SUITE_P(Solvers, Determinism,
                                            Case{"strip_cg_lagged", ContactSolverKind::Strip, PressureSolverKind::CgLagged},
                                            Case{"coloured_cg", ContactSolverKind::Coloured, PressureSolverKind::Cg},
                                            Case{"jacobi_cholmod", ContactSolverKind::Jacobi, PressureSolverKind::Cholmod},
-                                           Case{"apgd_cg_lagged", ContactSolverKind::Apgd, PressureSolverKind::CgLagged}),
+                                           Case{"apgd_cg_lagged", ContactSolverKind::Apgd, PressureSolverKind::CgLagged},
+                                           Case{"adaptive_cg_lagged", ContactSolverKind::Coloured, PressureSolverKind::CgLagged, true}),
                          [](const auto &param_info) { return std::string(param_info.param.name); });
 
 }  // namespace

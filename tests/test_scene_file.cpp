@@ -220,6 +220,7 @@ TEST(SceneValidate, EveryRangeErrorNamesFieldValueAndAllowedRange) {
       {{"contacts.tolerance=1"}, "contacts.tolerance", "(0, 1)"},
       {{"contacts.max_sweeps=0"}, "contacts.max_sweeps", ">= 1"},
       {{"contacts.relaxation=2"}, "contacts.relaxation", "(0, 2)"},
+      {{"contacts.adaptive_relaxation=true", "contacts.solver=apgd"}, "contacts.adaptive_relaxation", "apgd"},
       {{"contacts.max_colours=65"}, "contacts.max_colours", "[1, 64]"},
       {{"contacts.margin=-0.1"}, "contacts.margin", "[0, 1]"},
       {{"contacts.overlap_correction=1.5"}, "contacts.overlap_correction", "[0, 1]"},
@@ -375,6 +376,7 @@ Scene everyFieldChanged() {
   c.max_sweeps = 777;
   c.solver = ContactSolverKind::Sequential;
   c.relaxation = 1.3;
+  c.adaptive_relaxation = true;
   c.margin = 0.1;
   c.predictive = !c.predictive;
   c.activation_gamma = 0.25;

@@ -58,6 +58,14 @@ void putIncidents(Out &o, const Incidents &i) {
   o.put(i.last_t);
 }
 
+void putRelax(Out &o, const RelaxationControl &r) {
+  for (int32_t v : {r.level, r.moves, r.level_lo, r.level_hi, r.prev_sweeps, r.probe_dir, r.probe_sweeps}) o.put(v);
+  for (int k = 0; k < 2; ++k) {
+    o.put(r.log_ratio_sum[k]);
+    o.put<int32_t>(r.probes[k]);
+  }
+}
+
 void putDriver(Out &o, const DriverState &d) {
   o.put<uint64_t>(d.snapshots.size());
   for (const SnapshotRecord &r : d.snapshots) {
@@ -136,6 +144,21 @@ struct In {
     return v == 1;
   }
 };
+
+RelaxationControl getRelax(In &in) {
+  RelaxationControl r;
+  for (int *v : {&r.level, &r.moves, &r.level_lo, &r.level_hi, &r.prev_sweeps, &r.probe_dir, &r.probe_sweeps})
+    *v = in.get<int32_t>("relaxation control");
+  for (int k = 0; k < 2; ++k) {
+    r.log_ratio_sum[k] = in.get<double>("relaxation control log ratio");
+    r.probes[k] = in.get<int32_t>("relaxation control probes");
+  }
+  if (r.level < r.level_lo || r.level > r.level_hi || r.level_lo < -64 || r.level_hi > 64 || r.moves < 0 ||
+      r.probe_dir < -1 || r.probe_dir > 1 || r.probes[0] < 0 || r.probes[1] < 0 ||
+      r.probes[0] >= RelaxationControl::kProbes || r.probes[1] >= RelaxationControl::kProbes)
+    in.fail("a relaxation controller state out of range");
+  return r;
+}
 
 Incidents getIncidents(In &in) {
   Incidents i;
@@ -238,6 +261,7 @@ std::string encodeCheckpoint(const World &w, const DriverState &driver, uint64_t
   o.array(w.contacts.warm.start);
   o.array(w.contacts.warm.partner);
   o.array(w.contacts.warm.p);
+  putRelax(o, w.contacts.relax);
   o.put<uint8_t>(w.gas != nullptr);
   if (w.gas) {
     o.put<int32_t>(w.gas->grid().nx);
@@ -275,8 +299,9 @@ Checkpoint decodeCheckpoint(std::string_view bytes, const std::string &origin) {
   std::memcpy(&tag, bytes.data() + 12, 4);
   std::memcpy(&payload, bytes.data() + 16, 8);
   if (tag != kEndianTag) refuse("written on a machine of another byte order, or corrupt (endian tag)");
-  if (version != kCheckpointFormatVersion)
-    refuse(fmt::format("format version {}, this gasgrain reads version {}", version, kCheckpointFormatVersion));
+  if (version < kOldestCheckpointFormatVersion || version > kCheckpointFormatVersion)
+    refuse(fmt::format("format version {}, this gasgrain reads versions {} to {}", version,
+                       kOldestCheckpointFormatVersion, kCheckpointFormatVersion));
   const uint64_t expected = kHeaderBytes + payload + kChecksumBytes;
   if (payload > bytes.size() || bytes.size() != expected)
     refuse(fmt::format("{}: {} bytes, the header says {}", bytes.size() < expected ? "truncated" : "wrong length",
@@ -314,6 +339,7 @@ Checkpoint decodeCheckpoint(std::string_view bytes, const std::string &origin) {
     in.fail("warm start arrays that do not fit the grains");
   for (int32_t j : c.warm.partner)
     if (j >= static_cast<int32_t>(n) || j < kWallTop) in.fail(fmt::format("warm start partner {}", j));
+  if (version >= 3) c.relax = getRelax(in);
   c.has_gas = in.flag("gas");
   if (c.has_gas) {
     c.gas_nx = in.get<int32_t>("gas nx");
@@ -382,11 +408,12 @@ void checkSceneMatches(const Scene &scene, const Checkpoint &c) {
   stored.gas.lag = scene.gas.lag;
   stored.gas.refresh_iterations = scene.gas.refresh_iterations;
   stored.contacts.relaxation = scene.contacts.relaxation;
+  stored.contacts.adaptive_relaxation = scene.contacts.adaptive_relaxation;
   const std::string a = sceneToToml(scene), b = sceneToToml(stored);
   if (a != b)
     throw CheckpointError("the scene differs from the one the checkpoint was made with (only time.end, "
                           "output.checkpoint_interval, output.progress_interval, gas.lag, "
-                          "gas.refresh_iterations and contacts.relaxation may change on a resume): " +
+                          "gas.refresh_iterations, contacts.relaxation and contacts.adaptive_relaxation may change on a resume): " +
                           firstDifference(a, b));
 }
 
@@ -397,6 +424,7 @@ std::string resumeChanges(const Scene &scene, const Checkpoint &c) {
     if (was != now) out += fmt::format("{}{} {} -> {}", out.empty() ? "" : ", ", key, was, now);
   };
   note("contacts.relaxation", stored.contacts.relaxation, scene.contacts.relaxation);
+  note("contacts.adaptive_relaxation", stored.contacts.adaptive_relaxation, scene.contacts.adaptive_relaxation);
   if (scene.gas.enabled && scene.gas.solver == PressureSolverKind::CgLagged) {
     note("gas.lag", stored.gas.lag, scene.gas.lag);
     note("gas.refresh_iterations", stored.gas.refresh_iterations, scene.gas.refresh_iterations);
@@ -425,6 +453,7 @@ World restoreWorld(const Scene &scene, const Checkpoint &c) {
   w.d_max = c.d_max;
   w.d_mean = c.d_mean;
   w.contacts.warm = c.warm;
+  w.contacts.relax = c.relax;
   if (w.gas) {
     const GasGrid &g = w.gas->grid();
     if (g.nx != c.gas_nx || g.ny != c.gas_ny)

@@ -5,7 +5,8 @@
 // array in the current (spatially reordered) order, the contact warm start, the gas pressure with the
 // rest of the gas phase's state that carries across steps (GasRestartState: the diameter in kappa,
 // the matrix values of the symbolic analysis, cg-lagged's counter and preconditioner values, the
-// previous pressures p^(n-1), p^(n-2) of the extrapolated guess), the
+// previous pressures p^(n-1), p^(n-2) of the extrapolated guess), the adaptive relaxation
+// controller's state (from format version 3; a version-2 file reads as its initial state), the
 // RunDriver's DriverState (output counters, last output steps, snapshot records, summed stage
 // times and incidents), the byte length of series.csv when it was written and the state hash.
 //
@@ -36,7 +37,8 @@
 
 namespace gg {
 
-inline constexpr uint32_t kCheckpointFormatVersion = 2;  // 2: the previous pressures of the guess
+inline constexpr uint32_t kCheckpointFormatVersion = 3;  // 2: the previous pressures of the guess; 3: the relaxation controller
+inline constexpr uint32_t kOldestCheckpointFormatVersion = 2;  // read too: its controller state is the initial one
 
 // A checkpoint that cannot be used: unreadable, truncated, corrupt, of another format version, of
 // another scene, or one the run directory's outputs no longer match. what() names the file.
@@ -56,6 +58,7 @@ struct Checkpoint {
   double d_max = 0, d_mean = 0;   // World::d_max, d_mean (m)
   Grains grains;                  // in the stored (reordered) order
   WarmStart warm;
+  RelaxationControl relax;        // adaptive w's state (the initial state in a version-2 file)
   bool has_gas = false;
   int gas_nx = 0, gas_ny = 0;     // grid of the pressure field
   std::vector<double> pressure;   // p (Pa), row-major
@@ -80,8 +83,8 @@ Checkpoint readCheckpoint(const std::filesystem::path &file);
 // time.end, output.checkpoint_interval and output.progress_interval may differ (a resume may run
 // further; the wall-clock settings change nothing in the state), and so may the solver knobs that
 // change the path to a solution but not the solution: gas.lag and gas.refresh_iterations (when
-// cg-lagged refreshes its preconditioner) and contacts.relaxation (the frictionless step's
-// velocities are unique, any factor in (0, 2) converges to them). A long run whose solve slowed
+// cg-lagged refreshes its preconditioner), contacts.relaxation and contacts.adaptive_relaxation (the
+// frictionless step's velocities are unique, any factor in (0, 2) converges to them). A long run whose solve slowed
 // down can continue with other settings; its state then differs from the uninterrupted run's within
 // the solvers' tolerances, so the trajectory is no longer bit-identical.
 void checkSceneMatches(const Scene &scene, const Checkpoint &c);

@@ -253,9 +253,12 @@ void RunDriver::progressLine(bool force) {
   const double rate = since > 0 ? static_cast<double>(w_.step - progress_step_) / since : 0.0;
   const double end_t = static_cast<double>(plan_.end_step) * w_.scene.time.h;
   const double eta = rate > 0 ? static_cast<double>(plan_.end_step - w_.step) / rate : -1.0;
-  const std::string line = fmt::format("gasgrain: t = {:.6g} / {:.6g} s ({:.1f} %)  step {}  {:.0f} steps/s  sweeps {}  ETA {}",
+  const ContactSettings &cs = w_.scene.contacts;
+  const std::string relax =
+      cs.adaptive_relaxation ? fmt::format(" (w {:.4g})", RelaxationControl::omega(cs.relaxation, w_.contacts.relax.level)) : "";
+  const std::string line = fmt::format("gasgrain: t = {:.6g} / {:.6g} s ({:.1f} %)  step {}  {:.0f} steps/s  sweeps {}{}  ETA {}",
                                        w_.t, end_t, end_t > 0 ? 100.0 * w_.t / end_t : 100.0, w_.step, rate,
-                                       w_.profile.sweeps, clockText(eta));
+                                       w_.profile.sweeps, relax, clockText(eta));
   if (opts_.tty) {
     *opts_.log << "\r" << line << "\033[K" << std::flush;
     progress_shown_ = true;
@@ -315,6 +318,12 @@ std::string RunDriver::summaryText() const {
   };
   out += fmt::format("gasgrain:   contact solves at the sweep cap ({} sweeps): {}\n", w_.scene.contacts.max_sweeps,
                      incidents(s.sweep_cap));
+  if (const ContactSettings &cs = w_.scene.contacts; cs.adaptive_relaxation) {
+    const RelaxationControl &r = w_.contacts.relax;
+    out += fmt::format("gasgrain:   adaptive relaxation: w {:.4g} now, {:.4g} to {:.4g} used, {} moves{}\n",
+                       RelaxationControl::omega(cs.relaxation, r.level), RelaxationControl::omega(cs.relaxation, r.level_lo),
+                       RelaxationControl::omega(cs.relaxation, r.level_hi), r.moves, resumed_ ? " (whole run)" : "");
+  }
   if (w_.gas) out += fmt::format("gasgrain:   failed pressure solves: {}\n", incidents(s.pressure_failure));
   if (large_steps_.count > 0)
     out += fmt::format("gasgrain:   steps with a grain moving > {:.0f} % of the mean diameter{}: {}\n",

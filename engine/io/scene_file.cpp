@@ -411,6 +411,7 @@ const std::vector<Field> &fields() {
       field("contacts", "max_sweeps", &S::contacts, &ContactSettings::max_sweeps),
       field("contacts", "solver", &S::contacts, &ContactSettings::solver),
       field("contacts", "relaxation", &S::contacts, &ContactSettings::relaxation),
+      field("contacts", "adaptive_relaxation", &S::contacts, &ContactSettings::adaptive_relaxation),
       field("contacts", "margin", &S::contacts, &ContactSettings::margin),
       field("contacts", "predictive", &S::contacts, &ContactSettings::predictive),
       field("contacts", "activation_gamma", &S::contacts, &ContactSettings::activation_gamma),
