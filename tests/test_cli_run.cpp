@@ -61,6 +61,23 @@ TEST(Cli, TinyRunWritesEveryOutput) {
   EXPECT_NE(r.err.find("sweep cap"), std::string::npos) << r.err;
 }
 
+// Adaptive relaxation says what it did: w on the progress lines, the range and moves in the summary;
+// without it neither appears.
+TEST(Cli, AdaptiveRelaxationIsReported) {
+  TempDir tmp("adaptive");
+  const Result on = gasgrain("run dry-small --out " + q(tmp.path / "on") + kTiny +
+                                 " --set contacts.adaptive_relaxation=true --set output.progress_interval=1e-9",
+                             tmp);
+  ASSERT_EQ(on.rc, 0) << on.err;
+  EXPECT_NE(on.err.find(" (w 1.8)  ETA"), std::string::npos) << on.err;
+  EXPECT_NE(on.err.find("adaptive relaxation: w "), std::string::npos) << on.err;
+  EXPECT_NE(on.err.find(" moves\n"), std::string::npos) << on.err;
+  const Result off = gasgrain("run dry-small --out " + q(tmp.path / "off") + kTiny, tmp);
+  ASSERT_EQ(off.rc, 0) << off.err;
+  EXPECT_EQ(off.err.find("adaptive relaxation"), std::string::npos) << off.err;
+  EXPECT_EQ(off.err.find("(w "), std::string::npos) << off.err;
+}
+
 // Bad input: exit code 2, one error line naming the field, and the output directory never created.
 void expectRefused(const std::string &args, const std::string &field, const TempDir &tmp) {
   const fs::path run = tmp.path / "bad_run";
