@@ -8,7 +8,8 @@
 //                                                    grains advance by h v and are re-smoothed between
 //                                                    steps (untimed), so the matrix evolves
 //                                                    (cg_lagged_N: refresh every N steps; _guess0 / _guess2:
-//                                                    initial guess p^n / quadratic, default linear)
+//                                                    initial guess p^n / quadratic, default linear;
+//                                                    _supernodal: CHOLMOD's supernodal factor)
 //
 // Grids: 160 across (the paper, 160 x 194), 320 (320 x 389) and 640 (640 x 777). Each pressure
 // benchmark reports `ms_per_step` (wall) and `cpu_ms_per_step` (calling thread), and
@@ -194,6 +195,9 @@ GAS_PRESSURE_BENCH(cg, PressureSolverKind::Cg, false, 10, GAS_ALL_GRIDS);
 GAS_PRESSURE_BENCH(cg_lagged, PressureSolverKind::CgLagged, false, 10, GAS_ALL_GRIDS);
 GAS_PRESSURE_BENCH(cg_lagged_25, PressureSolverKind::CgLagged, false, 25, GAS_SMALL_GRIDS);
 GAS_PRESSURE_BENCH(cg_lagged_50, PressureSolverKind::CgLagged, false, 50, GAS_SMALL_GRIDS);
+// The same with CHOLMOD's supernodal factor as the preconditioner (gas.supernodal): its triangular
+// solves work on dense blocks, where the simplicial one walks the factor column by column.
+GAS_PRESSURE_BENCH(cg_lagged_50_supernodal, PressureSolverKind::CgLagged, true, 50, GAS_SMALL_GRIDS);
 // The initial guess of cg-lagged (lag 50) side by side: p^n alone, and the quadratic extrapolation
 // (the default is linear). The grains here move at constant velocity, the best case for
 // extrapolation; in a coupled run the contact solve's jitter leaves less to gain (scene.hpp).
