@@ -353,8 +353,10 @@ TEST(Checkpoint, OtherSceneIsRefusedLaterEndAccepted) {
   refresh.gas.lag = 20;
   refresh.gas.refresh_iterations = 12;
   refresh.contacts.relaxation = 1.95;
+  refresh.contacts.adaptive_relaxation = true;
   EXPECT_EQ(stateHash(restoreWorld(refresh, cl)), stateHash(wl));
-  EXPECT_EQ(resumeChanges(refresh, cl), "contacts.relaxation 1.8 -> 1.95, gas.lag 7 -> 20, gas.refresh_iterations 0 -> 12");
+  EXPECT_EQ(resumeChanges(refresh, cl), "contacts.relaxation 1.8 -> 1.95, contacts.adaptive_relaxation false -> true, "
+                                        "gas.lag 7 -> 20, gas.refresh_iterations 0 -> 12");
   // A stored hash that the restored state does not reproduce is refused too.
   Checkpoint wrong = c;
   wrong.pressure[7] += 1.0;
