@@ -31,10 +31,27 @@ double RelaxationControl::omegaForStep(double w0, int64_t steps_done) const {
   return omega(w0, level + probeDirection(w0, steps_done));
 }
 
-void RelaxationControl::record(double w0, int64_t steps_done, int sweeps) {
+void RelaxationControl::moveTo(int new_level) {
+  level = new_level;
+  ++moves;
+  level_lo = std::min(level_lo, level);
+  level_hi = std::max(level_hi, level);
+  log_ratio_sum[0] = log_ratio_sum[1] = 0;  // probes against the old level say nothing about the new one
+  probes[0] = probes[1] = 0;
+  probe_dir = 0;
+  capped_in_row = 0;
+  prev_sweeps = -1;  // the last step ran at the old level: no reference for the next probe
+}
+
+void RelaxationControl::record(double w0, int64_t steps_done, int sweeps, bool converged) {
   if (const int dir = probeDirection(w0, steps_done); dir != 0) {
     probe_dir = dir;
     probe_sweeps = sweeps;
+    return;
+  }
+  capped_in_row = converged ? 0 : capped_in_row + 1;
+  if (capped_in_row >= kBackOffCaps && level > bottom(w0)) {
+    moveTo(level - 1);
     return;
   }
   if (probe_dir != 0) {
@@ -49,13 +66,7 @@ void RelaxationControl::record(double w0, int64_t steps_done, int sweeps) {
       log_ratio_sum[side] = 0;
       probes[side] = 0;
       if (better) {
-        level += dir;
-        ++moves;
-        level_lo = std::min(level_lo, level);
-        level_hi = std::max(level_hi, level);
-        log_ratio_sum[0] = log_ratio_sum[1] = 0;  // the other side's probes were against the old level
-        probes[0] = probes[1] = 0;
-        prev_sweeps = -1;  // this step ran at the old level: no reference for the next probe
+        moveTo(level + dir);
         return;
       }
     }

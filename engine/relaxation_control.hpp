@@ -8,7 +8,10 @@
 // turn), and its sweeps are compared with the mean of the steps just before and after it, which run
 // at the current level, so a slow drift of the flow cancels. After kProbes probes in one direction,
 // if their mean log sweep ratio says that level needs at least kGain fewer sweeps, the current
-// level moves there. Every decision uses only sweep counts, which are the same for any number of
+// level moves there. A solve at the current level that stops at the sweep cap kBackOffCaps times in
+// a row moves it one level down at once: on a pile at rest every w >= 1.5 stalls at the cap, the
+// probes around it stall too and see no difference, while w -> 1 converges (HARD_CASES Finding 8).
+// Every decision uses only sweep counts and cap hits, which are the same for any number of
 // workers: the run stays deterministic across thread counts, and the state is in checkpoints.
 //
 // Ladder: w(k) = 2 - (2 - w0) r^k, r = 0.75, so that steps shrink towards 2 where the sweep count is
@@ -24,6 +27,7 @@ struct RelaxationControl {
   static constexpr double kGain = 0.05;     // a move needs this fraction fewer sweeps (-)
   static constexpr double kRatio = 0.75;    // ladder ratio r of (2 - w) per level (-)
   static constexpr double kTop = 1.98;      // highest w on the ladder (-)
+  static constexpr int kBackOffCaps = 5;    // capped solves in a row that move w one level down (-)
 
   int level = 0;                  // current ladder level; w = omega(w0, level)
   int moves = 0;                  // level changes so far (-)
@@ -31,6 +35,7 @@ struct RelaxationControl {
   int prev_sweeps = -1;           // sweeps of the last step at the current level; -1: none since a move
   int probe_dir = 0;              // direction of a probe waiting for the step after it (0: none)
   int probe_sweeps = 0;           // that probe's sweeps (-)
+  int capped_in_row = 0;          // consecutive capped solves at the current level (-)
   double log_ratio_sum[2] = {0, 0};  // sum of ln((probe + 1) / (reference + 1)): [0] down, [1] up
   int probes[2] = {0, 0};            // probes in those sums (-)
 
@@ -43,10 +48,14 @@ struct RelaxationControl {
   int probeDirection(double w0, int64_t steps_done) const;
   // The w of that step.
   double omegaForStep(double w0, int64_t steps_done) const;
-  // Records the sweeps of that step (after its solve) and moves the level when the probes say so.
-  void record(double w0, int64_t steps_done, int sweeps);
+  // Records the sweeps of that step (after its solve; `converged` false: it stopped at the cap) and
+  // moves the level when the probes or the cap hits say so.
+  void record(double w0, int64_t steps_done, int sweeps, bool converged = true);
 
   bool operator==(const RelaxationControl &) const = default;
+
+ private:
+  void moveTo(int new_level);
 };
 
 }  // namespace gg

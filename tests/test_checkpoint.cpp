@@ -250,7 +250,7 @@ TEST(Checkpoint, VersionTwoIsReadWithAnInitialController) {
   ASSERT_EQ(m.size(), v3.size());
   const std::size_t at = std::mismatch(v3.begin(), v3.end(), m.begin()).first - v3.begin();
   ASSERT_LT(at, v3.size());
-  const std::size_t block = at - 3 * sizeof(int32_t), block_bytes = 7 * sizeof(int32_t) + 2 * (sizeof(double) + sizeof(int32_t));
+  const std::size_t block = at - 3 * sizeof(int32_t), block_bytes = 8 * sizeof(int32_t) + 2 * (sizeof(double) + sizeof(int32_t));
   std::string v2 = v3.substr(0, block) + v3.substr(block + block_bytes);
   v2.resize(v2.size() - 8);  // drop the checksum
   const uint32_t version = 2;

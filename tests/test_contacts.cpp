@@ -182,6 +182,34 @@ TEST(Contacts, StaticPileWallReactionsCarryTheWeight) {
   EXPECT_NEAR(mean.x / weight, 0.0, 1e-6);
 }
 
+// The stall of Findings 8 (over-relaxed GS on a pile at rest at tight tolerance hits the cap in
+// every step, and so do the neighbouring w of the adaptive ladder: its probes see no difference)
+// is left by the adaptive controller's back-off: after consecutive capped solves it steps w down
+// until solves converge.
+TEST(Contacts, AdaptiveRelaxationLeavesTheStallOfAPileAtRest) {
+  World w = staticPile({.across = 101, .rows = 20, .tolerance = 1e-8, .relaxation = 1.0, .max_sweeps = 100000});
+  w.scene.contacts.relaxation = 1.8;
+  w.scene.contacts.max_sweeps = 5000;
+  w.scene.contacts.adaptive_relaxation = true;
+  int capped_first = 0, capped_last = 0, last_sweeps = 0;
+  const int n = 70;
+  for (int k = 0; k < n; ++k) {
+    step(w);
+    if (k < 4) capped_first += !w.profile.contacts_converged;
+    if (k >= n - 10) {
+      capped_last += !w.profile.contacts_converged;
+      last_sweeps = std::max(last_sweeps, w.profile.sweeps);
+    }
+  }
+  const RelaxationControl &r = w.contacts.relax;
+  std::printf("pile, adaptive from w = 1.8: %d of the first 4 solves capped, %d of the last 10 (<= %d sweeps); now "
+              "w = %.4g after %d moves\n",
+              capped_first, capped_last, last_sweeps, RelaxationControl::omega(1.8, r.level), r.moves);
+  EXPECT_GE(capped_first, 2);  // the stall is there at the start
+  EXPECT_EQ(capped_last, 0);
+  EXPECT_LT(r.level, 0);
+}
+
 // A deposited heap of 600 grains after 200 steps of settling: impacts and load-bearing networks.
 World settlingHeap() {
   Scene s;

@@ -59,7 +59,8 @@ void putIncidents(Out &o, const Incidents &i) {
 }
 
 void putRelax(Out &o, const RelaxationControl &r) {
-  for (int32_t v : {r.level, r.moves, r.level_lo, r.level_hi, r.prev_sweeps, r.probe_dir, r.probe_sweeps}) o.put(v);
+  for (int32_t v : {r.level, r.moves, r.level_lo, r.level_hi, r.prev_sweeps, r.probe_dir, r.probe_sweeps, r.capped_in_row})
+    o.put(v);
   for (int k = 0; k < 2; ++k) {
     o.put(r.log_ratio_sum[k]);
     o.put<int32_t>(r.probes[k]);
@@ -147,14 +148,15 @@ struct In {
 
 RelaxationControl getRelax(In &in) {
   RelaxationControl r;
-  for (int *v : {&r.level, &r.moves, &r.level_lo, &r.level_hi, &r.prev_sweeps, &r.probe_dir, &r.probe_sweeps})
+  for (int *v : {&r.level, &r.moves, &r.level_lo, &r.level_hi, &r.prev_sweeps, &r.probe_dir, &r.probe_sweeps,
+                 &r.capped_in_row})
     *v = in.get<int32_t>("relaxation control");
   for (int k = 0; k < 2; ++k) {
     r.log_ratio_sum[k] = in.get<double>("relaxation control log ratio");
     r.probes[k] = in.get<int32_t>("relaxation control probes");
   }
   if (r.level < r.level_lo || r.level > r.level_hi || r.level_lo < -64 || r.level_hi > 64 || r.moves < 0 ||
-      r.probe_dir < -1 || r.probe_dir > 1 || r.probes[0] < 0 || r.probes[1] < 0 ||
+      r.probe_dir < -1 || r.probe_dir > 1 || r.capped_in_row < 0 || r.probes[0] < 0 || r.probes[1] < 0 ||
       r.probes[0] >= RelaxationControl::kProbes || r.probes[1] >= RelaxationControl::kProbes)
     in.fail("a relaxation controller state out of range");
   return r;
