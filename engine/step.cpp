@@ -81,7 +81,6 @@ void solveContactsStage(World &w, const StepContext &ctx, StepProfile &prof) {
   prof.sweeps = st.sweeps;
   prof.residual = st.residual;
   prof.contacts_converged = st.converged;
-  prof.relaxation = ctx.solve.relaxation;
   if (w.scene.contacts.adaptive_relaxation) c.relax.record(w.scene.contacts.relaxation, w.step, st.sweeps, st.converged);
   c.warm.store(c.rows, w.grains.size());
 }

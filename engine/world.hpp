@@ -57,7 +57,6 @@ struct StepProfile {
   std::array<double, static_cast<int>(Stage::Count)> seconds{};  // wall time per stage (s)
   int sweeps = 0;               // Gauss-Seidel sweeps this step (-)
   double residual = 0.0;        // last relative impulse change (-)
-  double relaxation = 0.0;      // over-relaxation w of this step's contact solve (-)
   double max_displacement = 0.0;  // largest |v^n| h among the grains at the start of the step (m)
   bool contacts_converged = true;
   int pressure_iterations = 0;  // (-)
