@@ -240,25 +240,39 @@ TEST(Checkpoint, RelaxationControllerStateIsNeeded) {
 
 // A version-2 checkpoint (before the controller existed) is still read, with the controller in its
 // initial state: the same bytes less the controller's block, version 2, checksum redone.
+namespace {
+// A checkpoint of an older format: `bytes` with [at, at + n) cut out, the version set, the payload
+// length and the checksum redone.
+std::string olderFormat(const std::string &bytes, std::size_t at, std::size_t n, uint32_t version) {
+  std::string old = bytes.substr(0, at) + bytes.substr(at + n);
+  old.resize(old.size() - 8);  // drop the checksum
+  const uint64_t payload = old.size() - 24;
+  std::memcpy(old.data() + 8, &version, sizeof version);
+  std::memcpy(old.data() + 16, &payload, sizeof payload);
+  const uint64_t sum = fnv1a64(old);
+  old.append(reinterpret_cast<const char *>(&sum), sizeof sum);
+  return old;
+}
+
+// Offset of the relaxation controller's block in a checkpoint of `w`, located by changing its
+// fourth int32 (level_hi).
+std::size_t relaxBlockAt(const World &w, const std::string &bytes) {
+  World marked = restoreWorld(w.scene, decodeCheckpoint(bytes, "memory"));
+  marked.contacts.relax.level_hi = 7;
+  const std::string m = checkpointBytes(marked);
+  EXPECT_EQ(m.size(), bytes.size());
+  const std::size_t at = std::mismatch(bytes.begin(), bytes.end(), m.begin()).first - bytes.begin();
+  EXPECT_LT(at, bytes.size());
+  return at - 3 * sizeof(int32_t);
+}
+}  // namespace
+
 TEST(Checkpoint, VersionTwoIsReadWithAnInitialController) {
   World w = freshWorld(smallScene(true));
   steps(w, 20);
-  const std::string v3 = checkpointBytes(w);
-  World marked = restoreWorld(w.scene, decodeCheckpoint(v3, "memory"));
-  marked.contacts.relax.level_hi = 7;  // the block's fourth int32: locates the block
-  const std::string m = checkpointBytes(marked);
-  ASSERT_EQ(m.size(), v3.size());
-  const std::size_t at = std::mismatch(v3.begin(), v3.end(), m.begin()).first - v3.begin();
-  ASSERT_LT(at, v3.size());
-  const std::size_t block = at - 3 * sizeof(int32_t), block_bytes = 8 * sizeof(int32_t) + 2 * (sizeof(double) + sizeof(int32_t));
-  std::string v2 = v3.substr(0, block) + v3.substr(block + block_bytes);
-  v2.resize(v2.size() - 8);  // drop the checksum
-  const uint32_t version = 2;
-  const uint64_t payload = v2.size() - 24;
-  std::memcpy(v2.data() + 8, &version, sizeof version);
-  std::memcpy(v2.data() + 16, &payload, sizeof payload);
-  const uint64_t sum = fnv1a64(v2);
-  v2.append(reinterpret_cast<const char *>(&sum), sizeof sum);
+  const std::string now = checkpointBytes(w);
+  const std::size_t block = relaxBlockAt(w, now), block_bytes = 8 * sizeof(int32_t) + 2 * (sizeof(double) + sizeof(int32_t));
+  const std::string v2 = olderFormat(now, block, block_bytes, 2);
   const Checkpoint c = decodeCheckpoint(v2, "v2");
   EXPECT_EQ(c.relax, RelaxationControl{});
   EXPECT_EQ(stateHash(restoreWorld(w.scene, c)), stateHash(w));
@@ -266,6 +280,22 @@ TEST(Checkpoint, VersionTwoIsReadWithAnInitialController) {
   const uint32_t old = 1;
   std::memcpy(v1.data() + 8, &old, sizeof old);
   EXPECT_THROW(decodeCheckpoint(v1, "v1"), CheckpointError);
+}
+
+// Version 3 (commit 3dc071a) stored the controller without its count of capped solves in a row
+// (the eighth int32 of the block since version 4): read with the count at 0, the rest as stored.
+TEST(Checkpoint, VersionThreeIsReadWithoutTheCapCount) {
+  World w = freshWorld(smallScene(true));
+  steps(w, 20);
+  w.contacts.relax.capped_in_row = 3;
+  w.contacts.relax.moves = 2;
+  const std::string now = checkpointBytes(w);
+  const std::size_t block = relaxBlockAt(w, now);
+  const Checkpoint c = decodeCheckpoint(olderFormat(now, block + 7 * sizeof(int32_t), sizeof(int32_t), 3), "v3");
+  RelaxationControl expected = w.contacts.relax;
+  expected.capped_in_row = 0;
+  EXPECT_EQ(c.relax, expected);
+  EXPECT_EQ(decodeCheckpoint(now, "v4").relax, w.contacts.relax);
 }
 
 // --- refusals ------------------------------------------------------------------------------------

@@ -146,11 +146,12 @@ struct In {
   }
 };
 
-RelaxationControl getRelax(In &in) {
+// Version 3 (commit 3dc071a) had no count of capped solves in a row: it starts from 0.
+RelaxationControl getRelax(In &in, uint32_t version) {
   RelaxationControl r;
-  for (int *v : {&r.level, &r.moves, &r.level_lo, &r.level_hi, &r.prev_sweeps, &r.probe_dir, &r.probe_sweeps,
-                 &r.capped_in_row})
+  for (int *v : {&r.level, &r.moves, &r.level_lo, &r.level_hi, &r.prev_sweeps, &r.probe_dir, &r.probe_sweeps})
     *v = in.get<int32_t>("relaxation control");
+  if (version >= 4) r.capped_in_row = in.get<int32_t>("relaxation control");
   for (int k = 0; k < 2; ++k) {
     r.log_ratio_sum[k] = in.get<double>("relaxation control log ratio");
     r.probes[k] = in.get<int32_t>("relaxation control probes");
@@ -341,7 +342,7 @@ Checkpoint decodeCheckpoint(std::string_view bytes, const std::string &origin) {
     in.fail("warm start arrays that do not fit the grains");
   for (int32_t j : c.warm.partner)
     if (j >= static_cast<int32_t>(n) || j < kWallTop) in.fail(fmt::format("warm start partner {}", j));
-  if (version >= 3) c.relax = getRelax(in);
+  if (version >= 3) c.relax = getRelax(in, version);
   c.has_gas = in.flag("gas");
   if (c.has_gas) {
     c.gas_nx = in.get<int32_t>("gas nx");

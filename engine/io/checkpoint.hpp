@@ -37,7 +37,7 @@
 
 namespace gg {
 
-inline constexpr uint32_t kCheckpointFormatVersion = 3;  // 2: the previous pressures of the guess; 3: the relaxation controller
+inline constexpr uint32_t kCheckpointFormatVersion = 4;  // 2: the previous pressures of the guess; 3: the relaxation controller; 4: its count of capped solves
 inline constexpr uint32_t kOldestCheckpointFormatVersion = 2;  // read too: its controller state is the initial one
 
 // A checkpoint that cannot be used: unreadable, truncated, corrupt, of another format version, of
