@@ -71,6 +71,8 @@ struct ContactFixture {
   Colouring bands;                    // strip solver's bands over `rows`
   std::vector<ContactRow> coloured;   // the rows in colour order
   Colouring colouring;
+  std::vector<ContactRow> banded;     // the rows in (band, colour) order
+  Colouring band_colouring;
   std::vector<Vec2> v_free;           // v^n + h g: what the solver starts from
   ContactSolveParams solve;
 };
@@ -116,6 +118,9 @@ std::unique_ptr<ContactFixture> makeFixture() {
   f->coloured = f->rows;
   std::vector<ContactRow> scratch;
   colourContacts(f->coloured, w.grains.size(), w.scene.contacts.max_colours, f->colouring, scratch);
+  f->banded = f->rows;
+  colourBands(f->banded, f->strip_begin, w.scene.contacts.bands, w.grains.size(), w.scene.contacts.max_colours,
+              f->band_colouring, scratch);
   f->v_free = w.grains.v;
   const Vec2 dv{0.0, w.scene.gravity.enabled ? -w.scene.gravity.g * w.scene.time.h : 0.0};
   for (Vec2 &v : f->v_free) v += dv;
@@ -143,11 +148,12 @@ const ContactFixture *fixture(std::string &error) {
 }
 
 // Jacobi and APGD: whole solves only (BM_ContactSolve); their iteration is not a GS sweep.
-enum class SolverKind { Sequential, Coloured, Strip, Jacobi, Apgd };
+enum class SolverKind { Sequential, Coloured, Banded, Strip, Jacobi, Apgd };
 const char *solverName(SolverKind k) {
   switch (k) {
     case SolverKind::Sequential: return "sequential";
     case SolverKind::Coloured: return "coloured";
+    case SolverKind::Banded: return "banded";
     case SolverKind::Strip: return "strip";
     case SolverKind::Jacobi: return "jacobi";
     case SolverKind::Apgd: return "apgd";
@@ -196,11 +202,14 @@ void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers, Swee
   if (!f) { state.SkipWithError(err.c_str()); return; }
   Workers wk(workers);
   const std::span<const double> im = f->world.grains.inv_mass;
-  std::vector<ContactRow> rows = kind == SolverKind::Coloured ? f->coloured : f->rows;
+  std::vector<ContactRow> rows = kind == SolverKind::Coloured ? f->coloured
+                                 : kind == SolverKind::Banded ? f->banded
+                                                              : f->rows;
   std::vector<Vec2> v = f->v_free;
   applyAll(rows, v, im);
   const double omega = f->solve.relaxation;
   ColouredGS coloured(kernel);
+  BandedGS banded(kernel);
   StripGS strip;
   Stopwatch sw;
   for (auto _ : state) {
@@ -214,6 +223,7 @@ void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers, Swee
           break;
         }
         case SolverKind::Coloured: sums = coloured.sweep(rows, f->colouring, v, im, omega); break;
+        case SolverKind::Banded: sums = banded.sweep(rows, f->band_colouring, v, im, omega); break;
         case SolverKind::Strip: sums = strip.sweep(rows, f->bands, v, im, omega); break;
         case SolverKind::Jacobi:
         case SolverKind::Apgd: break;  // not registered
@@ -234,6 +244,13 @@ void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers, Swee
     state.counters["overflow_rows"] = f->colouring.overflowSize();
   }
   if (kind == SolverKind::Strip) state.counters["bands"] = static_cast<double>(f->bands.begin.size()) - 2;
+  if (kind == SolverKind::Banded) {
+    const Colouring &bc = f->band_colouring;
+    state.counters["bands"] = static_cast<double>((bc.begin.size() - 1) / bc.band_slots);
+    uint32_t overflow = 0;
+    for (std::size_t k = bc.band_slots - 1; k + 1 < bc.begin.size(); k += bc.band_slots) overflow += bc.begin[k + 1] - bc.begin[k];
+    state.counters["overflow_rows"] = overflow;
+  }
 }
 
 void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
@@ -243,14 +260,19 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   constexpr int kWorkers = 2;
   Workers wk(kWorkers);
   const std::span<const double> im = f->world.grains.inv_mass;
-  const std::vector<ContactRow> &start = kind == SolverKind::Coloured ? f->coloured : f->rows;
-  const Colouring &col = kind == SolverKind::Coloured ? f->colouring : f->bands;
+  const std::vector<ContactRow> &start = kind == SolverKind::Coloured ? f->coloured
+                                         : kind == SolverKind::Banded ? f->banded
+                                                                      : f->rows;
+  const Colouring &col = kind == SolverKind::Coloured ? f->colouring
+                         : kind == SolverKind::Banded ? f->band_colouring
+                                                      : f->bands;
   std::vector<ContactRow> rows;
   std::vector<Vec2> v;
   ContactSolver solver;
   switch (kind) {
     case SolverKind::Sequential: solver = SequentialGS{}; break;
     case SolverKind::Coloured: solver = ColouredGS{}; break;
+    case SolverKind::Banded: solver = BandedGS{}; break;
     case SolverKind::Strip: solver = StripGS{}; break;
     case SolverKind::Jacobi: solver = JacobiSolver{}; break;
     case SolverKind::Apgd: solver = ApgdSolver{}; break;
@@ -335,7 +357,7 @@ const bool registered = [] {
   for (int w : {1, 2})
     RegisterBenchmark(fmt::format("BM_Detect/{}", w).c_str(), BM_Detect, w)->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
   const SweepKernel best = bestSweepKernel();
-  for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip})
+  for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Banded, SolverKind::Strip})
     for (int w : {1, 2}) {
       if (k == SolverKind::Sequential && w > 1) continue;  // one thread by construction
       RegisterBenchmark(fmt::format("BM_ContactSweep/{}/{}", solverName(k), w).c_str(), BM_ContactSweep, k, w, best)
@@ -350,7 +372,8 @@ const bool registered = [] {
   for (int w : {1, 2})
     RegisterBenchmark(fmt::format("BM_SweepFloor/{}", w).c_str(), BM_SweepFloor, w, best)
         ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
-  for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Strip, SolverKind::Jacobi, SolverKind::Apgd})
+  for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Banded, SolverKind::Strip,
+                       SolverKind::Jacobi, SolverKind::Apgd})
     for (bool warm : {false, true})
       RegisterBenchmark(fmt::format("BM_ContactSolve/{}/{}", solverName(k), warm ? "warm" : "cold").c_str(),
                         BM_ContactSolve, k, warm)

@@ -206,6 +206,7 @@ void partitionBands(std::span<const uint32_t> strip_begin, int bands, Colouring 
   const std::size_t n_strips = strip_begin.size() - 1;
   const uint32_t total = strip_begin.back();
   bands = std::max(1, std::min<int>(bands, static_cast<int>(n_strips)));
+  col.band_slots = 0;
   col.begin.assign(1, 0);
   std::size_t s = 0;
   for (int b = 1; b < bands; ++b) {
@@ -224,6 +225,7 @@ void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max
                     std::vector<ContactRow> &scratch) {
   max_colours = std::clamp(max_colours, 1, 64);
   const uint64_t budget = max_colours == 64 ? ~0ull : ((1ull << max_colours) - 1);
+  col.band_slots = 0;
   std::vector<uint64_t> used(n_grains, 0);
   std::vector<uint8_t> colour(rows.size());
   std::vector<uint32_t> count(max_colours + 1, 0);
@@ -252,6 +254,51 @@ void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max
     int c = colour[k] == max_colours ? n_par : colour[k];
     scratch[fill[c]++] = rows[k];
   }
+  rows.swap(scratch);
+}
+
+void colourBands(std::vector<ContactRow> &rows, std::span<const uint32_t> strip_begin, int bands, std::size_t n_grains,
+                 int max_colours, Colouring &col, std::vector<ContactRow> &scratch) {
+  Colouring band;
+  partitionBands(strip_begin, bands, band);
+  const int n_bands = static_cast<int>(band.begin.size()) - 2;
+  max_colours = std::clamp(max_colours, 1, 64);
+  const uint64_t budget = max_colours == 64 ? ~0ull : ((1ull << max_colours) - 1);
+  const int slots = max_colours + 1;
+  col.band_slots = slots;
+  col.begin.assign(std::size_t(n_bands) * slots + 1, static_cast<uint32_t>(rows.size()));
+  std::vector<uint64_t> used(n_grains, 0);  // shared: bands coloured at once share no grain
+  std::vector<uint8_t> colour(rows.size());
+  scratch.resize(rows.size());
+  auto colourBand = [&](int b) {
+    const uint32_t rb = band.begin[b], re = band.begin[b + 1];
+    uint32_t count[65] = {};
+    for (uint32_t k = rb; k < re; ++k) {
+      const ContactRow &r = rows[k];
+      const uint64_t free = ~(used[r.i] | (r.j >= 0 ? used[r.j] : 0)) & budget;  // walls take no slot
+      int c = max_colours;  // overflow
+      if (free) {
+        c = std::countr_zero(free);
+        used[r.i] |= 1ull << c;
+        if (r.j >= 0) used[r.j] |= 1ull << c;
+      }
+      colour[k] = static_cast<uint8_t>(c);
+      ++count[c];
+    }
+    for (uint32_t k = rb; k < re; ++k) {  // the next band of this parity may share these grains
+      used[rows[k].i] = 0;
+      if (rows[k].j >= 0) used[rows[k].j] = 0;
+    }
+    uint32_t fill[65];
+    fill[0] = rb;
+    for (int c = 0; c < slots; ++c) {
+      col.begin[std::size_t(b) * slots + c] = fill[c];
+      if (c + 1 < slots) fill[c + 1] = fill[c] + count[c];
+    }
+    for (uint32_t k = rb; k < re; ++k) scratch[fill[colour[k]]++] = rows[k];
+  };
+  for (int phase = 0; phase < 2; ++phase)
+    tbb::parallel_for(0, (n_bands - phase + 1) / 2, [&](int k) { colourBand(2 * k + phase); });
   rows.swap(scratch);
 }
 

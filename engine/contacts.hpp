@@ -30,6 +30,10 @@ static_assert(sizeof(ContactRow) == 32);
 // serial overflow colour (contacts that found no free slot within the budget).
 struct Colouring {
   std::vector<uint32_t> begin;  // n_colours + 2 entries (parallel colours, overflow, end)
+  // Banded layout (colourBands, banded solver) when > 0: begin has bands * band_slots + 1 entries
+  // and range k holds band k / band_slots's rows of colour k % band_slots, the band's last slot
+  // being its serial overflow; bands b and b + 2 share no grain.
+  int band_slots = 0;
   int parallelColours() const { return begin.empty() ? 0 : static_cast<int>(begin.size()) - 2; }
   uint32_t overflowSize() const { return begin.empty() ? 0 : begin.back() - begin[begin.size() - 2]; }
 };
@@ -89,6 +93,11 @@ void partitionBands(std::span<const uint32_t> strip_begin, int bands, Colouring 
 // Greedy colouring in row order with a per-grain bit mask; rows are permuted into colour order.
 void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max_colours,
                     Colouring &colouring, std::vector<ContactRow> &scratch);
+// Bands as partitionBands, each coloured greedily in row order on its own (rows of one band are
+// never swept at the same time as those of the next), rows permuted into (band, colour) order in
+// place of the band's detection-order range. Bands of a parity are coloured in parallel.
+void colourBands(std::vector<ContactRow> &rows, std::span<const uint32_t> strip_begin, int bands, std::size_t n_grains,
+                 int max_colours, Colouring &colouring, std::vector<ContactRow> &scratch);
 // Orders grains along the cells (row-major cell index, then y, x): neighbours sit close in memory.
 std::vector<uint32_t> spatialOrder(const Grains &g, const CellBox &box, double side);
 

@@ -73,7 +73,7 @@ struct WallSettings {
   bool enabled = true;            // the four walls of the closed cell
 };
 
-enum class ContactSolverKind { Sequential, Coloured, Strip, Jacobi, Apgd };
+enum class ContactSolverKind { Sequential, Coloured, Banded, Strip, Jacobi, Apgd };
 
 struct ContactSettings {
   bool enabled = true;
@@ -97,7 +97,7 @@ struct ContactSettings {
   double overlap_correction = 0.2;  // beta: an overlap g < 0 separates at >= beta |g| / h (-); 0 = pure Moreau-Jean
   int reorder_interval = 50;      // spatially reorder grains every this many steps (-); 0 = never
   int max_colours = 32;           // parallel colour budget before the serial overflow colour (-), <= 64
-  int bands = 16;                 // strip solver: horizontal bands, half of them run at once (-), >= 1
+  int bands = 16;                 // banded and strip solvers: horizontal bands, half of them run at once (-), >= 1
   bool stop_on_cap = false;       // true: a solve that hits the sweep cap stops the run cleanly
 };
 

@@ -53,11 +53,18 @@ void detectStage(World &w, const StepContext &ctx, StepProfile &) {
   detectContacts(w.grains, c.cells, ctx.detect, c.warm, c.rows, &c.strip_begin, &c.detect_scratch);
   // Without a colour stage the rows form one serial range.
   c.colouring.begin = {0, 0, static_cast<uint32_t>(c.rows.size())};
+  c.colouring.band_slots = 0;
 }
 
 void colourStage(World &w, const StepContext &, StepProfile &) {
   ContactState &c = w.contacts;
   colourContacts(c.rows, w.grains.size(), w.scene.contacts.max_colours, c.colouring, c.scratch);
+}
+
+void bandColourStage(World &w, const StepContext &, StepProfile &) {
+  ContactState &c = w.contacts;
+  colourBands(c.rows, c.strip_begin, w.scene.contacts.bands, w.grains.size(), w.scene.contacts.max_colours,
+              c.colouring, c.scratch);
 }
 
 void bandStage(World &w, const StepContext &, StepProfile &) {
@@ -124,6 +131,7 @@ std::vector<StageEntry> composeStep(const Scene &s) {
   if (contacts) {
     p.push_back({Stage::Detect, detectStage});
     if (s.contacts.solver == ContactSolverKind::Coloured) p.push_back({Stage::Colour, colourStage});
+    if (s.contacts.solver == ContactSolverKind::Banded) p.push_back({Stage::Colour, bandColourStage});
     if (s.contacts.solver == ContactSolverKind::Strip) p.push_back({Stage::Colour, bandStage});
   }
   if (s.gas.enabled) p.push_back({Stage::PressureForce, pressureForceStage});

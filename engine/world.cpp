@@ -23,6 +23,7 @@ World makeWorld(const Scene &scene, Grains grains) {
   switch (scene.contacts.solver) {
     case ContactSolverKind::Sequential: w.contacts.solver = SequentialGS{}; break;
     case ContactSolverKind::Coloured: w.contacts.solver = ColouredGS{}; break;
+    case ContactSolverKind::Banded: w.contacts.solver = BandedGS{}; break;
     case ContactSolverKind::Strip: w.contacts.solver = StripGS{}; break;
     case ContactSolverKind::Jacobi: w.contacts.solver = JacobiSolver{}; break;
     case ContactSolverKind::Apgd: w.contacts.solver = ApgdSolver{}; break;

@@ -178,6 +178,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Resume,
                          ::testing::Values(ResumeCase{"dry", smallScene(false), 130},
                                            ResumeCase{"dry_sequential", withContactSolver(ContactSolverKind::Sequential), 130},
                                            ResumeCase{"dry_strip", withContactSolver(ContactSolverKind::Strip), 130},
+                                           ResumeCase{"dry_banded", withContactSolver(ContactSolverKind::Banded), 130},
                                            ResumeCase{"dry_jacobi", withContactSolver(ContactSolverKind::Jacobi), 130},
                                            ResumeCase{"dry_apgd", withContactSolver(ContactSolverKind::Apgd), 130},
                                            ResumeCase{"dry_adaptive", adaptiveScene(), 130},
@@ -387,6 +388,16 @@ TEST(Checkpoint, OtherSceneIsRefusedLaterEndAccepted) {
   EXPECT_EQ(stateHash(restoreWorld(refresh, cl)), stateHash(wl));
   EXPECT_EQ(resumeChanges(refresh, cl), "contacts.relaxation 1.8 -> 1.95, contacts.adaptive_relaxation false -> true, "
                                         "gas.lag 7 -> 20, gas.refresh_iterations 0 -> 12");
+  // A Gauss-Seidel solver may take over from another (its state is the warm start), with its band
+  // and colour settings; a whole-vector solver may not.
+  Scene banded = s;
+  banded.contacts.solver = ContactSolverKind::Banded;
+  banded.contacts.bands = 8;
+  EXPECT_EQ(stateHash(restoreWorld(banded, c)), stateHash(w));
+  EXPECT_EQ(resumeChanges(banded, c), "contacts.solver coloured -> banded, contacts.bands 16 -> 8");
+  Scene jacobi = s;
+  jacobi.contacts.solver = ContactSolverKind::Jacobi;
+  EXPECT_THROW(restoreWorld(jacobi, c), CheckpointError);
   // A stored hash that the restored state does not reproduce is refused too.
   Checkpoint wrong = c;
   wrong.pressure[7] += 1.0;

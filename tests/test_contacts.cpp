@@ -245,6 +245,68 @@ TEST(Contacts, ColouringIsValid) {
   EXPECT_EQ(small.begin.back(), rows.size());
 }
 
+// The banded colouring: every range of one band and colour shares no grain, bands b and b + 2 share
+// no grain, the ranges tile the rows in order, and the rows are a permutation of the detected ones.
+// With a budget of 2 colours each band gets an overflow slot, which only its own band touches.
+TEST(Contacts, BandColouringIsValid) {
+  const World heap = settlingHeap();
+  // One step from the heap with the given solver settings: its rows as that solver's colour stage left them.
+  auto stepWith = [&](ContactSolverKind kind, int budget) {
+    Scene s = heap.scene;
+    s.contacts.solver = kind;
+    s.contacts.bands = 4;
+    s.contacts.max_colours = budget;
+    World w = makeWorld(s, heap.grains);
+    w.t = heap.t;
+    w.step = heap.step;
+    w.contacts.warm = heap.contacts.warm;
+    step(w);
+    return w;
+  };
+  auto pairs = [](const std::vector<ContactRow> &rows) {
+    std::vector<std::pair<int32_t, int32_t>> p;
+    for (const ContactRow &r : rows) p.emplace_back(r.i, r.j);
+    std::sort(p.begin(), p.end());
+    return p;
+  };
+  const World ref = stepWith(ContactSolverKind::Coloured, 32);
+  for (int budget : {32, 2}) {
+    const World w = stepWith(ContactSolverKind::Banded, budget);
+    const std::vector<ContactRow> &rows = w.contacts.rows;
+    const Colouring &col = w.contacts.colouring;
+    ASSERT_EQ(col.band_slots, budget + 1);
+    ASSERT_EQ(col.begin.size(), 4u * col.band_slots + 1);
+    EXPECT_EQ(col.begin.front(), 0u);
+    EXPECT_EQ(col.begin.back(), rows.size());
+    EXPECT_TRUE(std::is_sorted(col.begin.begin(), col.begin.end()));
+    std::vector<std::set<int32_t>> band_grains(4);
+    std::size_t overflow = 0;
+    for (std::size_t k = 0; k + 1 < col.begin.size(); ++k) {
+      const int band = static_cast<int>(k / col.band_slots);
+      const bool is_overflow = k % col.band_slots == std::size_t(col.band_slots - 1);
+      std::set<int32_t> seen;
+      for (uint32_t r = col.begin[k]; r < col.begin[k + 1]; ++r) {
+        overflow += is_overflow;
+        for (int32_t g : {rows[r].i, rows[r].j}) {
+          if (g < 0) continue;
+          band_grains[band].insert(g);
+          if (!is_overflow)
+            EXPECT_TRUE(seen.insert(g).second) << "band " << band << " colour " << k % col.band_slots << " shares grain " << g;
+        }
+      }
+    }
+    for (int b = 0; b + 2 < 4; ++b)
+      for (int32_t g : band_grains[b])
+        EXPECT_EQ(band_grains[b + 2].count(g), 0u) << "bands " << b << " and " << b + 2 << " share grain " << g;
+    EXPECT_EQ(pairs(rows), pairs(ref.contacts.rows)) << "budget " << budget << ": not the detected rows";
+    std::printf("band colouring, budget %d: %zu rows in 4 bands (%zu, %zu, %zu, %zu grains), %zu in overflow slots\n",
+                budget, rows.size(), band_grains[0].size(), band_grains[1].size(), band_grains[2].size(),
+                band_grains[3].size(), overflow);
+    for (const auto &g : band_grains) EXPECT_GT(g.size(), 20u);
+    if (budget == 2) EXPECT_GT(overflow, 0u);
+  }
+}
+
 // `start` continued for `steps` steps with another solver at tolerance 1e-10 (warm start kept).
 // The vector kernel of the coloured sweep (four rows at once) against the one-row kernel on the
 // same rows: the same operations in the same order, so impulses, velocities and the sweep count
@@ -305,7 +367,8 @@ World continueWith(const World &start, ContactSolverKind kind, int max_sweeps, i
 TEST(Contacts, SolversAgree) {
   const World start = settlingHeap();
   std::vector<World> worlds;
-  for (ContactSolverKind kind : {ContactSolverKind::Sequential, ContactSolverKind::Coloured, ContactSolverKind::Strip})
+  for (ContactSolverKind kind : {ContactSolverKind::Sequential, ContactSolverKind::Coloured, ContactSolverKind::Strip,
+                                 ContactSolverKind::Banded})
     worlds.push_back(continueWith(start, kind, 100000, 5));
   double vscale = 0;
   for (const Vec2 &v : worlds[0].grains.v) vscale = std::max(vscale, norm(v));

@@ -142,6 +142,7 @@ TEST_P(Determinism, SameStateHashFor1To4Workers) {
 INSTANTIATE_TEST_SUITE_P(Solvers, Determinism,
                          ::testing::Values(Case{"coloured_cholmod", ContactSolverKind::Coloured, PressureSolverKind::Cholmod},
                                            Case{"strip_cg_lagged", ContactSolverKind::Strip, PressureSolverKind::CgLagged},
+                                           Case{"banded_cg_lagged", ContactSolverKind::Banded, PressureSolverKind::CgLagged},
                                            Case{"coloured_cg", ContactSolverKind::Coloured, PressureSolverKind::Cg},
                                            Case{"jacobi_cholmod", ContactSolverKind::Jacobi, PressureSolverKind::Cholmod},
                                            Case{"apgd_cg_lagged", ContactSolverKind::Apgd, PressureSolverKind::CgLagged},

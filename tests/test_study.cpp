@@ -42,7 +42,7 @@ TEST(Study, DryRunListsTheMembersAndWritesNothing) {
   ASSERT_EQ(r.rc, 0) << r.err;
   for (const char *want : {"reference", "contact-sequential", "contact-coloured-1w", "contact-coloured-2w", "contact-strip",
                            "contact-jacobi", "contact-apgd", "--set contacts.solver=jacobi", "--set contacts.solver=apgd",
-                           "16 runs for 17 table rows", "relax-1.0", "relax-1.5", "pressure-cholmod-supernodal", "pressure-umfpack", "pressure-cg ",
+                           "17 runs for 18 table rows", "contact-banded", "--set contacts.solver=banded", "relax-1.0", "relax-1.5", "pressure-cholmod-supernodal", "pressure-umfpack", "pressure-cg ",
                            "pressure-cg-lagged-1 ", "pressure-cg-lagged-5", "pressure-cg-lagged-20", "--set gas.lag=20",
                            "--set contacts.solver=strip", "--set contacts.relaxation=1.5", "--set gas.supernodal=true",
                            "flip-small", "to t = 0.01 s", "(1000 steps)", "[to run]"})

@@ -401,6 +401,11 @@ Scene storedScene(const Checkpoint &c) {
     throw CheckpointError(fmt::format("the checkpoint's scene does not parse: {}", e.what()));
   }
 }
+
+bool isGaussSeidel(ContactSolverKind k) {
+  return k == ContactSolverKind::Sequential || k == ContactSolverKind::Coloured || k == ContactSolverKind::Banded ||
+         k == ContactSolverKind::Strip;
+}
 }  // namespace
 
 void checkSceneMatches(const Scene &scene, const Checkpoint &c) {
@@ -412,11 +417,18 @@ void checkSceneMatches(const Scene &scene, const Checkpoint &c) {
   stored.gas.refresh_iterations = scene.gas.refresh_iterations;
   stored.contacts.relaxation = scene.contacts.relaxation;
   stored.contacts.adaptive_relaxation = scene.contacts.adaptive_relaxation;
+  // A Gauss-Seidel solver's state is the warm start alone: any of them continues another's run.
+  if (isGaussSeidel(stored.contacts.solver) && isGaussSeidel(scene.contacts.solver)) {
+    stored.contacts.solver = scene.contacts.solver;
+    stored.contacts.bands = scene.contacts.bands;
+    stored.contacts.max_colours = scene.contacts.max_colours;
+  }
   const std::string a = sceneToToml(scene), b = sceneToToml(stored);
   if (a != b)
     throw CheckpointError("the scene differs from the one the checkpoint was made with (only time.end, "
                           "output.checkpoint_interval, output.progress_interval, gas.lag, "
-                          "gas.refresh_iterations, contacts.relaxation and contacts.adaptive_relaxation may change on a resume): " +
+                          "gas.refresh_iterations, contacts.relaxation, contacts.adaptive_relaxation and, among the Gauss-Seidel "
+                          "solvers, contacts.solver, contacts.bands and contacts.max_colours may change on a resume): " +
                           firstDifference(a, b));
 }
 
@@ -428,6 +440,9 @@ std::string resumeChanges(const Scene &scene, const Checkpoint &c) {
   };
   note("contacts.relaxation", stored.contacts.relaxation, scene.contacts.relaxation);
   note("contacts.adaptive_relaxation", stored.contacts.adaptive_relaxation, scene.contacts.adaptive_relaxation);
+  note("contacts.solver", contactSolverName(stored.contacts.solver), contactSolverName(scene.contacts.solver));
+  note("contacts.bands", stored.contacts.bands, scene.contacts.bands);
+  note("contacts.max_colours", stored.contacts.max_colours, scene.contacts.max_colours);
   if (scene.gas.enabled && scene.gas.solver == PressureSolverKind::CgLagged) {
     note("gas.lag", stored.gas.lag, scene.gas.lag);
     note("gas.refresh_iterations", stored.gas.refresh_iterations, scene.gas.refresh_iterations);

@@ -160,6 +160,7 @@ constexpr EnumName<PackingTransform> kTransformNames[] = {{PackingTransform::Non
                                                          {PackingTransform::FlipTrim, "flip-trim"}};
 constexpr EnumName<ContactSolverKind> kContactSolverNames[] = {{ContactSolverKind::Sequential, "sequential"},
                                                               {ContactSolverKind::Coloured, "coloured"},
+                                                              {ContactSolverKind::Banded, "banded"},
                                                               {ContactSolverKind::Strip, "strip"},
                                                               {ContactSolverKind::Jacobi, "jacobi"},
                                                               {ContactSolverKind::Apgd, "apgd"}};
@@ -669,6 +670,12 @@ std::string_view builtinSceneText(std::string_view name) {
   for (const auto &[n, text] : detail::embeddedScenes())
     if (n == name) return text;
   return {};
+}
+
+std::string_view contactSolverName(ContactSolverKind k) {
+  for (const auto &e : kContactSolverNames)
+    if (e.value == k) return e.name;
+  return "?";
 }
 
 }  // namespace gg

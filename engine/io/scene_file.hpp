@@ -23,5 +23,7 @@ std::string sceneToToml(const Scene &s);
 std::vector<std::pair<std::string, std::string>> builtinScenes();
 // The TOML text of a built-in scene; empty when there is none of that name.
 std::string_view builtinSceneText(std::string_view name);
+// The scene-file name of a contact solver ("coloured", "banded", ...).
+std::string_view contactSolverName(ContactSolverKind k);
 
 }  // namespace gg

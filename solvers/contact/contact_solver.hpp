@@ -9,6 +9,6 @@
 
 namespace gg {
 
-using ContactSolver = std::variant<SequentialGS, ColouredGS, StripGS, JacobiSolver, ApgdSolver>;
+using ContactSolver = std::variant<SequentialGS, ColouredGS, BandedGS, StripGS, JacobiSolver, ApgdSolver>;
 
 }  // namespace gg

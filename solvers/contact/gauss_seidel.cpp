@@ -85,10 +85,9 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring 
 }
 
 namespace {
-// Runs body(band) for the even bands in parallel, then for the odd ones.
+// Runs body(band) for the even bands of n in parallel, then for the odd ones.
 template <class Body>
-void forEachBandPhase(const Colouring &bands, Body &&body) {
-  const int n = static_cast<int>(bands.begin.size()) - 2;
+void forEachBandPhase(int n, Body &&body) {
   for (int phase = 0; phase < 2; ++phase) {
     const int count = (n - phase + 1) / 2;
     tbb::parallel_for(tbb::blocked_range<int>(0, count, 1),
@@ -107,7 +106,7 @@ std::pair<double, double> StripGS::sweep(std::span<ContactRow> rows, const Colou
   ContactRow *rp = rows.data();
   const int n = static_cast<int>(bands.begin.size()) - 2;
   partial_.assign(std::size_t(std::max(n, 0)) * 2, 0.0);
-  forEachBandPhase(bands, [&](int b) {
+  forEachBandPhase(static_cast<int>(bands.begin.size()) - 2, [&](int b) {
     double dsum = 0, psum = 0;
     for (uint32_t k = bands.begin[b + 1]; k-- > bands.begin[b];) {  // top down: rows are bottom-up
       dsum += solveRow(rp[k], vp, im, omega);
@@ -127,12 +126,60 @@ ContactSolveStats StripGS::solve(std::span<ContactRow> rows, const Colouring &ba
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
-  forEachBandPhase(bands, [&](int b) {
+  forEachBandPhase(static_cast<int>(bands.begin.size()) - 2, [&](int b) {
     for (uint32_t k = bands.begin[b]; k < bands.begin[b + 1]; ++k) applyImpulse(rp[k], vp, im);
   });
   st.converged = rows.empty();
   while (!rows.empty() && st.sweeps < prm.max_sweeps) {
     auto [dsum, psum] = sweep(rows, bands, v, inv_mass, prm.relaxation);
+    ++st.sweeps;
+    st.residual = relativeChange(dsum, psum);
+    if (st.residual < prm.tolerance) { st.converged = true; break; }
+  }
+  return st;
+}
+
+namespace {
+int bandCount(const Colouring &col) {
+  return col.band_slots > 0 ? static_cast<int>((col.begin.size() - 1) / col.band_slots) : 0;
+}
+}  // namespace
+
+std::pair<double, double> BandedGS::sweep(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
+                                          std::span<const double> inv_mass, double omega) {
+  Vec2 *vp = v.data();
+  const double *im = inv_mass.data();
+  ContactRow *rp = rows.data();
+  const int n = bandCount(col), slots = col.band_slots;
+  partial_.assign(std::size_t(n) * 2, 0.0);
+  forEachBandPhase(n, [&](int b) {
+    double sums[2] = {0.0, 0.0};
+    const uint32_t *cb = col.begin.data() + std::size_t(b) * slots;
+    for (int c = 0; c < slots; ++c)  // the last slot is the band's overflow: its rows may share grains
+      if (cb[c] < cb[c + 1])
+        sweepColourRange(c + 1 < slots ? kernel_ : SweepKernel::Scalar, rp, cb[c], cb[c + 1], vp, im, omega, sums);
+    partial_[2 * b] = sums[0];
+    partial_[2 * b + 1] = sums[1];
+  });
+  double dsum = 0, psum = 0;  // merged in band order: independent of the worker count
+  for (std::size_t k = 0; k < partial_.size(); k += 2) { dsum += partial_[k]; psum += partial_[k + 1]; }
+  return {dsum, psum};
+}
+
+ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
+                                  std::span<const double> inv_mass, const ContactSolveParams &prm) {
+  ContactSolveStats st;
+  Vec2 *vp = v.data();
+  const double *im = inv_mass.data();
+  ContactRow *rp = rows.data();
+  const int slots = col.band_slots;
+  forEachBandPhase(bandCount(col), [&](int b) {
+    for (uint32_t k = col.begin[std::size_t(b) * slots]; k < col.begin[std::size_t(b + 1) * slots]; ++k)
+      applyImpulse(rp[k], vp, im);
+  });
+  st.converged = rows.empty();
+  while (!rows.empty() && st.sweeps < prm.max_sweeps) {
+    auto [dsum, psum] = sweep(rows, col, v, inv_mass, prm.relaxation);
     ++st.sweeps;
     st.residual = relativeChange(dsum, psum);
     if (st.residual < prm.tolerance) { st.converged = true; break; }

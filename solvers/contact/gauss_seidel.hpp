@@ -126,6 +126,27 @@ class ColouredGS {
   std::vector<double> partial_;  // per-chunk partial sums (scratch kept across sweeps)
 };
 
+// Banded coloured Gauss-Seidel: the rows come in horizontal bands, each coloured on its own
+// (colourBands). A sweep runs the even bands in parallel, then the odd ones; a worker sweeps its
+// bands colour by colour with the coloured sweep's kernel. A band's grains (~1/16 of them) stay
+// in the worker's cache through all its colours, where the coloured sweep streams every grain
+// through the cache once per colour, and a sweep has two barriers instead of one per colour. Bands
+// are fixed by the rows, sums are merged in band order: bit-identical for any number of workers.
+class BandedGS {
+ public:
+  explicit BandedGS(SweepKernel kernel = bestSweepKernel()) : kernel_(kernel) {}
+  ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+                          std::span<const double> inv_mass, const ContactSolveParams &prm);
+  std::pair<double, double> sweep(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+                                  std::span<const double> inv_mass, double omega);
+  static constexpr bool kNeedsColouring = true;
+  SweepKernel kernel() const { return kernel_; }
+
+ private:
+  SweepKernel kernel_;
+  std::vector<double> partial_;
+};
+
 // Strip-decomposed Gauss-Seidel: the rows come in horizontal bands (partitionBands) and bands
 // b, b + 2, ... share no grain. A sweep runs the even bands in parallel, then the odd ones; each
 // band is swept sequentially from the top down, along the load path of a pile under gravity, so

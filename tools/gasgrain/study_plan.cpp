@@ -111,6 +111,7 @@ void solvers(Builder &b, const StudyOptions &o) {
   b.add("contact-sequential", "contact solver", "sequential GS", scene, {"contacts.solver=sequential"});
   b.add("contact-coloured-1w", "contact solver", "coloured GS, 1 worker", scene, {"contacts.solver=coloured"}, 1);
   b.add("contact-coloured-2w", "contact solver", "coloured GS, 2 workers", scene, {"contacts.solver=coloured"}, 2);
+  b.add("contact-banded", "contact solver", "banded coloured GS", scene, {"contacts.solver=banded"});
   b.add("contact-strip", "contact solver", "strip GS", scene, {"contacts.solver=strip"});
   b.add("contact-jacobi", "contact solver", "relaxed Jacobi", scene, {"contacts.solver=jacobi"});
   b.add("contact-apgd", "contact solver", "APGD (Nesterov)", scene, {"contacts.solver=apgd"});
