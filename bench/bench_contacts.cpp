@@ -16,6 +16,8 @@
 //   BM_SweepFloor/<workers>              the same solveRow arithmetic on the same rows (colour
 //                                        order), no barriers, no shared lines: worker k sweeps its
 //                                        contiguous 1/workers of the rows on a private velocity copy
+//   BM_SweepFloor/banded/<workers>       the same over the rows in the banded solver's layout
+//   BM_Colour                            the coloured solver's colour stage (serial), on the detected rows
 //
 // The worker count is set inside each benchmark with tbb::global_control, never with ->Threads().
 // All times are manual: only the timed region counts (state copies for the solve are outside it).
@@ -191,6 +193,27 @@ void BM_Detect(benchmark::State &state, int workers) {
   state.counters["ns_per_grain"] = 1e9 * sw.total / (static_cast<double>(state.iterations()) * w.grains.size());
 }
 
+// The coloured solver's colour stage on the detected rows (colourContacts: serial greedy colouring
+// and the permutation of the rows into colour order).
+void BM_Colour(benchmark::State &state) {
+  std::string err;
+  const ContactFixture *f = fixture(err);
+  if (!f) { state.SkipWithError(err.c_str()); return; }
+  const World &w = f->world;
+  std::vector<ContactRow> rows, scratch;
+  Colouring col;
+  Stopwatch sw;
+  for (auto _ : state) {
+    rows = f->rows;  // untimed: detection order
+    sw.time(state, [&] { colourContacts(rows, w.grains.size(), w.scene.contacts.max_colours, col, scratch); });
+    benchmark::DoNotOptimize(rows.data());
+  }
+  setCommonCounters(state, *f);
+  state.counters["colours"] = col.parallelColours();
+  state.counters["overflow_rows"] = col.overflowSize();
+  state.counters["ns_per_row"] = 1e9 * sw.total / (static_cast<double>(state.iterations()) * f->rows.size());
+}
+
 // Applies the warm-start impulses of `rows` to `v` (what a solve does before its first sweep).
 void applyAll(std::span<const ContactRow> rows, std::vector<Vec2> &v, std::span<const double> inv_mass) {
   for (const ContactRow &r : rows) applyImpulse(r, v.data(), inv_mass.data());
@@ -303,7 +326,10 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   state.counters["cpu_ns_per_update"] = sweeps > 0 ? 1e9 * sw.cpu / (sweeps * static_cast<double>(rows.size())) : 0.0;
 }
 
-void BM_SweepFloor(benchmark::State &state, int workers, SweepKernel kernel) {
+// `banded`: the rows in the banded solver's (band, colour) layout instead of the coloured one; the
+// floor of a layout bounds the sweeps over that layout (on 2 workers the banded sweep ran below the
+// coloured layout's floor, bench/README.md).
+void BM_SweepFloor(benchmark::State &state, int workers, SweepKernel kernel, bool banded) {
   std::string err;
   const ContactFixture *f = fixture(err);
   if (!f) { state.SkipWithError(err.c_str()); return; }
@@ -311,12 +337,17 @@ void BM_SweepFloor(benchmark::State &state, int workers, SweepKernel kernel) {
   const std::span<const double> im = f->world.grains.inv_mass;
   // Colour order: consecutive rows share no grain, so the floor is not a chain of dependent updates
   // (in detection order it was, and ran at 1.9x the coloured sweep's time).
-  std::vector<ContactRow> rows = f->coloured;
+  std::vector<ContactRow> rows = banded ? f->banded : f->coloured;
   std::vector<std::vector<Vec2>> v(workers, f->v_free);  // private copies: no two workers share a line
   for (auto &vk : v) applyAll(rows, vk, im);
   const double omega = f->solve.relaxation;
   const std::size_t n = rows.size();
-  const std::vector<uint32_t> &cb = f->colouring.begin;
+  const Colouring &layout = banded ? f->band_colouring : f->colouring;
+  const std::vector<uint32_t> &cb = layout.begin;
+  // Ranges whose rows may share grains (the overflow colour, or each band's overflow slot): one at a time.
+  auto serial = [&](std::size_t c) {
+    return layout.band_slots > 0 ? (c + 1) % layout.band_slots == 0 : c + 2 == cb.size();
+  };
   std::vector<double> partial(2 * workers, 0.0);
   Stopwatch sw;
   for (auto _ : state) {
@@ -330,7 +361,7 @@ void BM_SweepFloor(benchmark::State &state, int workers, SweepKernel kernel) {
                             double sums[2] = {0, 0};
                             for (std::size_t c = 0; c + 1 < cb.size(); ++c) {
                               const uint32_t b = std::max(cb[c], q0), e = std::min(cb[c + 1], q1);
-                              const bool overflow = c + 2 == cb.size();  // serial: rows may share grains
+                              const bool overflow = serial(c);
                               if (b < e)
                                 sweepColourRange(overflow ? SweepKernel::Scalar : kernel, rows.data(), b, e,
                                                  v[k].data(), im.data(), omega, sums);
@@ -356,6 +387,7 @@ const bool registered = [] {
   using benchmark::RegisterBenchmark;
   for (int w : {1, 2})
     RegisterBenchmark(fmt::format("BM_Detect/{}", w).c_str(), BM_Detect, w)->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
+  RegisterBenchmark("BM_Colour", BM_Colour)->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
   const SweepKernel best = bestSweepKernel();
   for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Banded, SolverKind::Strip})
     for (int w : {1, 2}) {
@@ -369,9 +401,11 @@ const bool registered = [] {
       RegisterBenchmark(fmt::format("BM_ContactSweep/coloured-scalar/{}", w).c_str(), BM_ContactSweep,
                         SolverKind::Coloured, w, SweepKernel::Scalar)
           ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
-  for (int w : {1, 2})
-    RegisterBenchmark(fmt::format("BM_SweepFloor/{}", w).c_str(), BM_SweepFloor, w, best)
-        ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
+  for (bool banded : {false, true})
+    for (int w : {1, 2})
+      RegisterBenchmark(fmt::format("BM_SweepFloor/{}{}", banded ? "banded/" : "", w).c_str(), BM_SweepFloor, w, best,
+                        banded)
+          ->UseManualTime()->MeasureProcessCPUTime()->Unit(benchmark::kMillisecond);
   for (SolverKind k : {SolverKind::Sequential, SolverKind::Coloured, SolverKind::Banded, SolverKind::Strip,
                        SolverKind::Jacobi, SolverKind::Apgd})
     for (bool warm : {false, true})

@@ -285,7 +285,7 @@ void colourBands(std::vector<ContactRow> &rows, std::span<const uint32_t> strip_
       colour[k] = static_cast<uint8_t>(c);
       ++count[c];
     }
-    for (uint32_t k = rb; k < re; ++k) {  // the next band of this parity may share these grains
+    for (uint32_t k = rb; k < re; ++k) {  // neighbouring bands share some of these grains and colour on their own
       used[rows[k].i] = 0;
       if (rows[k].j >= 0) used[rows[k].j] = 0;
     }
