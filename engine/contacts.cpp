@@ -221,6 +221,19 @@ void partitionBands(std::span<const uint32_t> strip_begin, int bands, Colouring 
   col.begin.push_back(total);  // the (empty) overflow range keeps Colouring's layout
 }
 
+namespace {
+// The lowest colour within `budget` that neither grain of `r` has yet (walls take no slot), marked
+// as taken; `max_colours` (the overflow) when there is none.
+int greedyColour(const ContactRow &r, uint64_t *used, uint64_t budget, int max_colours) {
+  const uint64_t free = ~(used[r.i] | (r.j >= 0 ? used[r.j] : 0)) & budget;
+  if (!free) return max_colours;
+  const int c = std::countr_zero(free);
+  used[r.i] |= 1ull << c;
+  if (r.j >= 0) used[r.j] |= 1ull << c;
+  return c;
+}
+}  // namespace
+
 void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max_colours, Colouring &col,
                     std::vector<ContactRow> &scratch) {
   max_colours = std::clamp(max_colours, 1, 64);
@@ -230,15 +243,7 @@ void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max
   std::vector<uint8_t> colour(rows.size());
   std::vector<uint32_t> count(max_colours + 1, 0);
   for (std::size_t k = 0; k < rows.size(); ++k) {
-    const ContactRow &r = rows[k];
-    uint64_t taken = used[r.i] | (r.j >= 0 ? used[r.j] : 0);  // walls take no slot
-    uint64_t free = ~taken & budget;
-    int c = max_colours;  // overflow
-    if (free) {
-      c = std::countr_zero(free);
-      used[r.i] |= 1ull << c;
-      if (r.j >= 0) used[r.j] |= 1ull << c;
-    }
+    const int c = greedyColour(rows[k], used.data(), budget, max_colours);
     colour[k] = static_cast<uint8_t>(c);
     ++count[c];
   }
@@ -274,14 +279,7 @@ void colourBands(std::vector<ContactRow> &rows, std::span<const uint32_t> strip_
     const uint32_t rb = band.begin[b], re = band.begin[b + 1];
     uint32_t count[65] = {};
     for (uint32_t k = rb; k < re; ++k) {
-      const ContactRow &r = rows[k];
-      const uint64_t free = ~(used[r.i] | (r.j >= 0 ? used[r.j] : 0)) & budget;  // walls take no slot
-      int c = max_colours;  // overflow
-      if (free) {
-        c = std::countr_zero(free);
-        used[r.i] |= 1ull << c;
-        if (r.j >= 0) used[r.j] |= 1ull << c;
-      }
+      const int c = greedyColour(rows[k], used.data(), budget, max_colours);
       colour[k] = static_cast<uint8_t>(c);
       ++count[c];
     }

@@ -8,21 +8,33 @@
 
 namespace gg {
 
+namespace {
+// The stopping rule's loop shared by the Gauss-Seidel solvers: sweep() -> {sum|dP|, sum P} until
+// the relative change is below the tolerance or the cap is reached.
+template <class Sweep>
+ContactSolveStats sweepToTolerance(bool empty, const ContactSolveParams &prm, ContactSolveStats st, Sweep &&sweep) {
+  st.converged = empty;
+  while (!empty && st.sweeps < prm.max_sweeps) {
+    auto [dsum, psum] = sweep();
+    ++st.sweeps;
+    st.residual = relativeChange(dsum, psum);
+    if (st.residual < prm.tolerance) { st.converged = true; break; }
+  }
+  return st;
+}
+}  // namespace
+
 ContactSolveStats SequentialGS::solve(std::span<ContactRow> rows, const Colouring &, std::span<Vec2> v,
                                       std::span<const double> inv_mass, const ContactSolveParams &prm) {
   ContactSolveStats st;
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   for (const ContactRow &r : rows) applyImpulse(r, vp, im);
-  st.converged = rows.empty();
-  while (!rows.empty() && st.sweeps < prm.max_sweeps) {
+  return sweepToTolerance(rows.empty(), prm, st, [&] {
     double dsum = 0, psum = 0;
     solveRows(rows.data(), 0, static_cast<uint32_t>(rows.size()), vp, im, prm.relaxation, dsum, psum);
-    ++st.sweeps;
-    st.residual = relativeChange(dsum, psum);
-    if (st.residual < prm.tolerance) { st.converged = true; break; }
-  }
-  return st;
+    return std::pair{dsum, psum};
+  });
 }
 
 namespace {
@@ -74,14 +86,7 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring 
   forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *, bool) {
     for (uint32_t k = b; k < e; ++k) applyImpulse(rp[k], vp, im);
   });
-  st.converged = rows.empty();
-  while (!rows.empty() && st.sweeps < prm.max_sweeps) {
-    auto [dsum, psum] = sweep(rows, col, v, inv_mass, prm.relaxation);
-    ++st.sweeps;
-    st.residual = relativeChange(dsum, psum);
-    if (st.residual < prm.tolerance) { st.converged = true; break; }
-  }
-  return st;
+  return sweepToTolerance(rows.empty(), prm, st, [&] { return sweep(rows, col, v, inv_mass, prm.relaxation); });
 }
 
 namespace {
@@ -129,14 +134,7 @@ ContactSolveStats StripGS::solve(std::span<ContactRow> rows, const Colouring &ba
   forEachBandPhase(static_cast<int>(bands.begin.size()) - 2, [&](int b) {
     for (uint32_t k = bands.begin[b]; k < bands.begin[b + 1]; ++k) applyImpulse(rp[k], vp, im);
   });
-  st.converged = rows.empty();
-  while (!rows.empty() && st.sweeps < prm.max_sweeps) {
-    auto [dsum, psum] = sweep(rows, bands, v, inv_mass, prm.relaxation);
-    ++st.sweeps;
-    st.residual = relativeChange(dsum, psum);
-    if (st.residual < prm.tolerance) { st.converged = true; break; }
-  }
-  return st;
+  return sweepToTolerance(rows.empty(), prm, st, [&] { return sweep(rows, bands, v, inv_mass, prm.relaxation); });
 }
 
 namespace {
@@ -177,14 +175,7 @@ ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Colouring &c
     for (uint32_t k = col.begin[std::size_t(b) * slots]; k < col.begin[std::size_t(b + 1) * slots]; ++k)
       applyImpulse(rp[k], vp, im);
   });
-  st.converged = rows.empty();
-  while (!rows.empty() && st.sweeps < prm.max_sweeps) {
-    auto [dsum, psum] = sweep(rows, col, v, inv_mass, prm.relaxation);
-    ++st.sweeps;
-    st.residual = relativeChange(dsum, psum);
-    if (st.residual < prm.tolerance) { st.converged = true; break; }
-  }
-  return st;
+  return sweepToTolerance(rows.empty(), prm, st, [&] { return sweep(rows, col, v, inv_mass, prm.relaxation); });
 }
 
 }  // namespace gg
