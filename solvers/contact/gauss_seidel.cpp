@@ -12,7 +12,8 @@ namespace {
 // The stopping rule's loop shared by the Gauss-Seidel solvers: sweep() -> {sum|dP|, sum P} until
 // the relative change is below the tolerance or the cap is reached.
 template <class Sweep>
-ContactSolveStats sweepToTolerance(bool empty, const ContactSolveParams &prm, ContactSolveStats st, Sweep &&sweep) {
+ContactSolveStats sweepToTolerance(bool empty, const ContactSolveParams &prm, Sweep &&sweep) {
+  ContactSolveStats st;
   st.converged = empty;
   while (!empty && st.sweeps < prm.max_sweeps) {
     auto [dsum, psum] = sweep();
@@ -22,15 +23,22 @@ ContactSolveStats sweepToTolerance(bool empty, const ContactSolveParams &prm, Co
   }
   return st;
 }
+
+// {sum|dP|, sum P} from per-chunk or per-band partial sums {d0, p0, d1, p1, ...}, added in that
+// order: the same for any number of workers.
+std::pair<double, double> mergePartials(const std::vector<double> &partial) {
+  double dsum = 0, psum = 0;
+  for (std::size_t k = 0; k < partial.size(); k += 2) { dsum += partial[k]; psum += partial[k + 1]; }
+  return {dsum, psum};
+}
 }  // namespace
 
 ContactSolveStats SequentialGS::solve(std::span<ContactRow> rows, const Colouring &, std::span<Vec2> v,
                                       std::span<const double> inv_mass, const ContactSolveParams &prm) {
-  ContactSolveStats st;
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   for (const ContactRow &r : rows) applyImpulse(r, vp, im);
-  return sweepToTolerance(rows.empty(), prm, st, [&] {
+  return sweepToTolerance(rows.empty(), prm, [&] {
     double dsum = 0, psum = 0;
     solveRows(rows.data(), 0, static_cast<uint32_t>(rows.size()), vp, im, prm.relaxation, dsum, psum);
     return std::pair{dsum, psum};
@@ -72,21 +80,18 @@ std::pair<double, double> ColouredGS::sweep(std::span<ContactRow> rows, const Co
   forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *out, bool independent) {
     sweepColourRange(independent ? kernel_ : SweepKernel::Scalar, rp, b, e, vp, im, omega, out);  // out: {0, 0}
   });
-  double dsum = 0, psum = 0;  // merged in chunk order: independent of the worker count
-  for (std::size_t k = 0; k < partial_.size(); k += 2) { dsum += partial_[k]; psum += partial_[k + 1]; }
-  return {dsum, psum};
+  return mergePartials(partial_);
 }
 
 ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
                                     std::span<const double> inv_mass, const ContactSolveParams &prm) {
-  ContactSolveStats st;
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
   forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *, bool) {
     for (uint32_t k = b; k < e; ++k) applyImpulse(rp[k], vp, im);
   });
-  return sweepToTolerance(rows.empty(), prm, st, [&] { return sweep(rows, col, v, inv_mass, prm.relaxation); });
+  return sweepToTolerance(rows.empty(), prm, [&] { return sweep(rows, col, v, inv_mass, prm.relaxation); });
 }
 
 namespace {
@@ -111,7 +116,7 @@ std::pair<double, double> StripGS::sweep(std::span<ContactRow> rows, const Colou
   ContactRow *rp = rows.data();
   const int n = static_cast<int>(bands.begin.size()) - 2;
   partial_.assign(std::size_t(std::max(n, 0)) * 2, 0.0);
-  forEachBandPhase(static_cast<int>(bands.begin.size()) - 2, [&](int b) {
+  forEachBandPhase(n, [&](int b) {
     double dsum = 0, psum = 0;
     for (uint32_t k = bands.begin[b + 1]; k-- > bands.begin[b];) {  // top down: rows are bottom-up
       dsum += solveRow(rp[k], vp, im, omega);
@@ -120,21 +125,18 @@ std::pair<double, double> StripGS::sweep(std::span<ContactRow> rows, const Colou
     partial_[2 * b] = dsum;
     partial_[2 * b + 1] = psum;
   });
-  double dsum = 0, psum = 0;
-  for (std::size_t k = 0; k < partial_.size(); k += 2) { dsum += partial_[k]; psum += partial_[k + 1]; }
-  return {dsum, psum};
+  return mergePartials(partial_);
 }
 
 ContactSolveStats StripGS::solve(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
                                  std::span<const double> inv_mass, const ContactSolveParams &prm) {
-  ContactSolveStats st;
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
   forEachBandPhase(static_cast<int>(bands.begin.size()) - 2, [&](int b) {
     for (uint32_t k = bands.begin[b]; k < bands.begin[b + 1]; ++k) applyImpulse(rp[k], vp, im);
   });
-  return sweepToTolerance(rows.empty(), prm, st, [&] { return sweep(rows, bands, v, inv_mass, prm.relaxation); });
+  return sweepToTolerance(rows.empty(), prm, [&] { return sweep(rows, bands, v, inv_mass, prm.relaxation); });
 }
 
 namespace {
@@ -159,14 +161,11 @@ std::pair<double, double> BandedGS::sweep(std::span<ContactRow> rows, const Colo
     partial_[2 * b] = sums[0];
     partial_[2 * b + 1] = sums[1];
   });
-  double dsum = 0, psum = 0;  // merged in band order: independent of the worker count
-  for (std::size_t k = 0; k < partial_.size(); k += 2) { dsum += partial_[k]; psum += partial_[k + 1]; }
-  return {dsum, psum};
+  return mergePartials(partial_);
 }
 
 ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
                                   std::span<const double> inv_mass, const ContactSolveParams &prm) {
-  ContactSolveStats st;
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
@@ -175,7 +174,7 @@ ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Colouring &c
     for (uint32_t k = col.begin[std::size_t(b) * slots]; k < col.begin[std::size_t(b + 1) * slots]; ++k)
       applyImpulse(rp[k], vp, im);
   });
-  return sweepToTolerance(rows.empty(), prm, st, [&] { return sweep(rows, col, v, inv_mass, prm.relaxation); });
+  return sweepToTolerance(rows.empty(), prm, [&] { return sweep(rows, col, v, inv_mass, prm.relaxation); });
 }
 
 }  // namespace gg
