@@ -31,6 +31,7 @@ PackingReport settlePacking(World &w, const std::function<void(const World &)> &
   every = std::max(1, every);
   for (;;) {
     step(w);
+    if (w.profile.first_non_finite >= 0) throw std::runtime_error("packing: " + nonFiniteReport(w));
     if (w.step % every != 0) continue;
     double vmax2 = 0, v2sum = 0;
     for (const Vec2 &v : w.grains.v) { vmax2 = std::max(vmax2, dot(v, v)); v2sum += dot(v, v); }

@@ -2,10 +2,13 @@
 // small free function named after the physics; step() runs the composed list and times each stage.
 // Order note: detection and activation use x^n and v^n, so they run before the velocity updates
 // (gravity, pressure force); this is MODEL §7 steps 4-5 with the independent pair swapped.
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
@@ -92,11 +95,23 @@ void solveContactsStage(World &w, const StepContext &ctx, StepProfile &prof) {
   c.warm.store(c.rows, w.grains.size());
 }
 
-void integrateStage(World &w, const StepContext &ctx, StepProfile &) {
+void integrateStage(World &w, const StepContext &ctx, StepProfile &prof) {
   const double h = ctx.h;
   Vec2 *x = w.grains.x.data();
   const Vec2 *v = w.grains.v.data();
-  tbb::parallel_for(std::size_t(0), w.grains.size(), [=](std::size_t i) { x[i] += h * v[i]; });
+  // Fused with the update, so that it costs no extra pass: the lowest index whose new position is
+  // not finite (x.x + x.y is NaN or infinite iff a component is), the same for any worker count.
+  auto lower = [](int64_t a, int64_t b) { return a < 0 ? b : (b < 0 ? a : std::min(a, b)); };
+  prof.first_non_finite = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, w.grains.size()), int64_t(-1),
+      [=](const tbb::blocked_range<std::size_t> &r, int64_t found) {
+        for (std::size_t i = r.begin(); i < r.end(); ++i) {
+          x[i] += h * v[i];
+          if (!std::isfinite(x[i].x + x[i].y)) found = lower(found, static_cast<int64_t>(i));
+        }
+        return found;
+      },
+      lower);
 }
 
 StepContext makeContext(const World &w) {

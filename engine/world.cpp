@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cstring>
 
+#include <fmt/format.h>
+
 #include "engine/setup.hpp"
 
 namespace gg {
@@ -95,6 +97,14 @@ struct Fnv {
   template <class T> void value(const T &v) { bytes(&v, sizeof v); }
 };
 }  // namespace
+
+std::string nonFiniteReport(const World &w) {
+  const int64_t k = w.profile.first_non_finite;
+  if (k < 0 || static_cast<std::size_t>(k) >= w.grains.size()) return {};
+  const Vec2 x = w.grains.x[k], v = w.grains.v[k];
+  return fmt::format("the state is not finite after step {}, t = {:.9g} s: grain id {} (index {}) at x = ({:.6g}, {:.6g}) m "
+                     "with v = ({:.6g}, {:.6g}) m/s", w.step, w.t, w.grains.id[k], k, x.x, x.y, v.x, v.y);
+}
 
 uint64_t stateHash(const World &w) {
   Fnv f;

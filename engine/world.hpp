@@ -62,6 +62,9 @@ struct StepProfile {
   int pressure_iterations = 0;  // (-)
   bool pressure_ok = true;
   std::string pressure_message;
+  // Lowest index of a grain whose position is not finite after the step (-1: none). A state that
+  // diverged must stop a run before the next step bins NaN positions into cells.
+  int64_t first_non_finite = -1;
   double total() const;
 };
 
@@ -135,5 +138,8 @@ Vec2 wallReaction(const World &w);
 // FNV-1a hash of the state (t, step, positions, velocities ordered by grain id, pressure): equal
 // hashes mean bit-identical states.
 uint64_t stateHash(const World &w);
+// What went non-finite in the last step (w.profile.first_non_finite >= 0): the grain's id, index,
+// position and velocity, the step and the time.
+std::string nonFiniteReport(const World &w);
 
 }  // namespace gg

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "engine/gas/gas_phase.hpp"
+#include "engine/io/checkpoint.hpp"
 #include "engine/io/packing_file.hpp"
 #include "engine/io/run_dir.hpp"
 #include "engine/io/run_driver.hpp"
@@ -699,6 +700,45 @@ TEST(HardCases, TooLargeTimeStepIsWarnedAbout) {
   EXPECT_EQ(usual.log.find("time step too large"), std::string::npos) << usual.log;
   EXPECT_NE(at, std::string::npos) << large.log;
   EXPECT_EQ(large.sum.end, RunEnd::Completed);  // a warning, not a stop
+}
+
+// A state that goes NaN mid-run (here two grains' velocities overwritten after step 3, standing in for
+// any stage that produced a NaN) stops the run after that step: the lowest such grain is named,
+// nothing of the diverged step is written (no series row, no checkpoint), the earlier rows stay.
+TEST(HardCases, NonFiniteStateStopsTheRunAndWritesNothingOfIt) {
+  Scene s = starvedScene();
+  s.output.checkpoint_interval = 0;  // finish() writes the only checkpoint: none must come
+  TempDir dir("non_finite");
+  const fs::path run = dir.path / "run";
+  prepareRunDirectory(run, false);
+  std::ostringstream log;
+  RunOptions opts;
+  opts.log = &log;
+  opts.progress = false;
+  RunDriver d(flipWorld(s), run, opts);
+  d.start();
+  for (int k = 0; k < 3; ++k) ASSERT_TRUE(d.advance());
+  ASSERT_TRUE(finiteState(d.world()));
+  World &w = const_cast<World &>(d.world());  // the driver owns a non-const World: defined behaviour
+  ASSERT_GT(w.grains.size(), 500u);
+  w.grains.v[500].x = NAN;
+  w.grains.v[100].y = INFINITY;
+  const uint32_t id = w.grains.id[100];
+  EXPECT_FALSE(d.advance());
+  const RunSummary sum = d.finish();
+  const std::string csv = slurp(run / "series.csv");
+  std::printf("hard case non-finite: %s at step %lld: \"%s\"\n", runEndName(sum.end),
+              static_cast<long long>(sum.final_step), sum.stop_reason.c_str());
+  EXPECT_EQ(sum.end, RunEnd::StoppedOnNonFinite);
+  EXPECT_EQ(sum.final_step, 4);
+  EXPECT_NE(sum.stop_reason.find(fmt::format("after step 4, t = 4e-05 s: grain id {} (index 100)", id)), std::string::npos)
+      << sum.stop_reason;
+  EXPECT_EQ(sum.checkpoint_step, -1);
+  EXPECT_FALSE(fs::exists(checkpointFile(run)));
+  EXPECT_EQ(sum.series_rows, 4u) << "rows of steps 0-3 only";
+  EXPECT_EQ(csv.find("nan"), std::string::npos) << csv;
+  EXPECT_EQ(csv.find("inf"), std::string::npos) << csv;
+  EXPECT_NE(log.str().find("stopped on a non-finite state"), std::string::npos) << log.str();
 }
 
 // The same through the CLI on a built-in scene: exit 3 on the stop rule, 0 with warnings without it.

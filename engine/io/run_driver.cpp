@@ -37,6 +37,7 @@ const char *runEndName(RunEnd e) {
     case RunEnd::StoppedOnCap: return "stopped on the sweep cap";
     case RunEnd::StoppedOnPressureFailure: return "stopped on a pressure-solve failure";
     case RunEnd::StopRequested: return "stopped on request";
+    case RunEnd::StoppedOnNonFinite: return "stopped on a non-finite state";
   }
   return "?";
 }
@@ -166,6 +167,17 @@ bool RunDriver::advance() {
   ++sum_.steps;
   const StepProfile &prof = w_.profile;
   for (std::size_t k = 0; k < prof.seconds.size(); ++k) sum_.stage_seconds[k] += prof.seconds[k];
+  if (prof.first_non_finite >= 0) {
+    // Nothing of a diverged state is written: no series row, snapshot, frame or checkpoint, so the
+    // outputs and the last checkpoint are those of finite states.
+    end(RunEnd::StoppedOnNonFinite,
+        fmt::format("{}. Nothing of this step is written; {}. A NaN or infinity in the state is a bug or a scene "
+                    "beyond what the scheme resolves: try a smaller time.h",
+                    nonFiniteReport(w_),
+                    checkpoint_step_ >= 0 ? fmt::format("the checkpoint of step {} is kept", checkpoint_step_)
+                                          : std::string("this run segment wrote no checkpoint (an earlier one is kept)")));
+    return false;
+  }
 
   bool stop = false;
   // MODEL §6: a grain should move <= 2-4 % of d per step; well beyond that the contact and
@@ -271,14 +283,15 @@ void RunDriver::progressLine(bool force) {
 
 RunSummary RunDriver::finish() {
   if (!started_) start();
-  writeOutputs(true);
+  const bool diverged = sum_.end == RunEnd::StoppedOnNonFinite;
+  if (!diverged) writeOutputs(true);
   clearProgress();
   sum_.final_step = w_.step;
   sum_.final_t = w_.t;
   sum_.series_rows = st_.series_rows;
   sum_.snapshots = st_.snapshots.size();
   sum_.frames = static_cast<std::size_t>(st_.frames);
-  writeCheckpointNow();  // after the last outputs, so that a resume finds them in its DriverState
+  if (!diverged) writeCheckpointNow();  // after the last outputs, so that a resume finds them in its DriverState
   sum_.wall_seconds = wall_before_ + std::chrono::duration<double>(Clock::now() - t_start_).count();
   sum_.state_hash = stateHash(w_);
   sum_.checkpoint_step = checkpoint_step_;

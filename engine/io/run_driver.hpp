@@ -56,6 +56,7 @@ enum class RunEnd {
   StoppedOnCap,              // a contact solve hit the sweep cap and contacts.stop_on_cap is set
   StoppedOnPressureFailure,  // a pressure solve failed and gas.stop_on_failure is set
   StopRequested,             // requestStop() or RunOptions::stop_signal (SIGINT/SIGTERM in the CLI)
+  StoppedOnNonFinite,        // a grain's position became NaN or infinite: the state diverged
 };
 const char *runEndName(RunEnd e);
 

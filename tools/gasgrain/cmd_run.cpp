@@ -99,6 +99,7 @@ int runDriver(RunDriver &driver, const std::string &dir) {
               << std::flush;
     return sig > 0 ? 128 + sig : 130;
   }
+  if (s.end == RunEnd::StoppedOnNonFinite) return 4;
   return (s.end == RunEnd::StoppedOnCap || s.end == RunEnd::StoppedOnPressureFailure) ? 3 : 0;
 }
 
@@ -272,7 +273,9 @@ void addRunCommand(CLI::App &app) {
       "A checkpoint goes to DIR/checkpoints/ every output.checkpoint_interval wall seconds and at the end. SIGINT "
       "(Ctrl-C) or SIGTERM stops after the current step with outputs and a checkpoint written; a second one kills.\n"
       "Exit codes: 0 done, 1 runtime failure, 2 bad input (or a checkpoint that cannot be resumed), 3 stopped by "
-      "contacts.stop_on_cap or gas.stop_on_failure, 130 stopped by SIGINT, 143 stopped by SIGTERM.\n"
+      "contacts.stop_on_cap or gas.stop_on_failure, 4 stopped because the state became non-finite (NaN or "
+      "infinite; nothing of that step is written and the last checkpoint is kept), 130 stopped by SIGINT, 143 "
+      "stopped by SIGTERM.\n"
       "Examples:\n"
       "  gasgrain run --out runs/default\n"
       "  gasgrain run dry-small --out runs/tiny --until 0.01 --set grains.count=200 --threads 2\n"

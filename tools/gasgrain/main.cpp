@@ -1,7 +1,8 @@
 // gasgrain: the command line. Each subcommand lives in its own cmd_*.cpp and registers itself here.
 // Exit codes: 0 success; 1 a runtime failure (I/O, solver library); 2 bad input or usage (scene,
 // packing file, arguments, an output that would be overwritten); 3 a run stopped early by the
-// scene's stop rules (contacts.stop_on_cap, gas.stop_on_failure). A subcommand reports its code by
+// scene's stop rules (contacts.stop_on_cap, gas.stop_on_failure); 4 a run stopped because its state
+// became non-finite. A subcommand reports its code by
 // throwing CLI::RuntimeError(code), which CLI11 passes through without printing.
 #include <CLI/CLI.hpp>
 
@@ -16,7 +17,7 @@ int main(int argc, char **argv) {
                "gasgrain"};
   app.require_subcommand(1);
   app.footer("Run `gasgrain SUBCOMMAND --help` for the arguments of each. Units are SI throughout.\n"
-             "Exit codes: 0 ok, 1 runtime failure, 2 bad input or usage, 3 run stopped by the scene's stop rules.");
+             "Exit codes: 0 ok, 1 runtime failure, 2 bad input or usage, 3 run stopped by the scene's stop rules, 4 run stopped on a non-finite state.");
   gg::cli::addRunCommand(app);
   gg::cli::addScenesCommand(app);
   gg::cli::addPackCommand(app);
