@@ -126,7 +126,8 @@ std::unique_ptr<ContactFixture> makeFixture() {
   f->v_free = w.grains.v;
   const Vec2 dv{0.0, w.scene.gravity.enabled ? -w.scene.gravity.g * w.scene.time.h : 0.0};
   for (Vec2 &v : f->v_free) v += dv;
-  f->solve = {w.scene.contacts.tolerance, w.scene.contacts.max_sweeps, w.scene.contacts.relaxation};
+  f->solve = {w.scene.contacts.tolerance, w.scene.contacts.max_sweeps, w.scene.contacts.relaxation,
+              w.scene.contacts.active_set};
   std::cerr << fmt::format("gasgrain_bench: contact fixture on {}: {} grains, {} rows, {} colours + {} overflow rows, "
                            "{} bands\n",
                            f->packing, w.grains.size(), f->rows.size(), f->colouring.parallelColours(),
@@ -302,7 +303,7 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   }
   Stopwatch sw;
   ContactSolveStats st;
-  double sweeps = 0;
+  double sweeps = 0, row_updates = 0;
   bool converged = true;
   for (auto _ : state) {
     rows = start;  // untimed: a fresh copy of the step's input
@@ -311,6 +312,7 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
     v = f->v_free;
     sw.time(state, [&] { st = std::visit([&](auto &s) { return s.solve(rows, col, v, im, f->solve); }, solver); });
     sweeps += st.sweeps;
+    row_updates += static_cast<double>(st.row_updates);
     converged = converged && st.converged;
   }
   setCommonCounters(state, *f);
@@ -318,12 +320,16 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   state.counters["workers"] = kWorkers;
   state.counters["cores"] = sw.total > 0 ? sw.cpu / sw.total : 0.0;  // cores obtained: CPU / wall
   state.counters["sweeps"] = sweeps / n;
+  state.counters["row_updates"] = row_updates / n;
   state.counters["converged"] = converged ? 1 : 0;
   state.counters["residual"] = st.residual;
   state.counters["tolerance"] = f->solve.tolerance;
   state.counters["omega"] = f->solve.relaxation;
-  state.counters["ns_per_update"] = sweeps > 0 ? 1e9 * sw.total / (sweeps * static_cast<double>(rows.size())) : 0.0;
-  state.counters["cpu_ns_per_update"] = sweeps > 0 ? 1e9 * sw.cpu / (sweeps * static_cast<double>(rows.size())) : 0.0;
+  // Row updates counted by the GS solvers (fewer than sweeps x rows with contacts.active_set); the
+  // others visit every row per sweep.
+  const double updates = row_updates > 0 ? row_updates : sweeps * static_cast<double>(rows.size());
+  state.counters["ns_per_update"] = updates > 0 ? 1e9 * sw.total / updates : 0.0;
+  state.counters["cpu_ns_per_update"] = updates > 0 ? 1e9 * sw.cpu / updates : 0.0;
 }
 
 // `banded`: the rows in the banded solver's (band, colour) layout instead of the coloured one; the

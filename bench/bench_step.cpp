@@ -163,7 +163,7 @@ void BM_Step(benchmark::State &state, const SizeSpec *spec, int workers) {
   for (int k = 0; k < kUntimedSteps; ++k) step(w);
   const double t_start = w.t;
   std::array<double, static_cast<int>(Stage::Count)> stage{};
-  double sweeps = 0, pressure_iters = 0, rows = 0;
+  double sweeps = 0, pressure_iters = 0, rows = 0, row_updates = 0;
   int unconverged = 0, pressure_failed = 0;
   Stopwatch sw;
   for (auto _ : state) {
@@ -171,6 +171,7 @@ void BM_Step(benchmark::State &state, const SizeSpec *spec, int workers) {
     const StepProfile &p = w.profile;
     for (int s = 0; s < static_cast<int>(Stage::Count); ++s) stage[s] += p.seconds[s];
     sweeps += p.sweeps;
+    row_updates += static_cast<double>(p.row_updates);
     pressure_iters += p.pressure_iterations;
     rows += static_cast<double>(w.contacts.rows.size());
     unconverged += p.contacts_converged ? 0 : 1;
@@ -183,6 +184,7 @@ void BM_Step(benchmark::State &state, const SizeSpec *spec, int workers) {
   state.counters["grains"] = static_cast<double>(w.grains.size());
   state.counters["rows"] = rows / n;
   state.counters["sweeps"] = sweeps / n;
+  state.counters["row_updates"] = row_updates / n;  // < sweeps * rows with contacts.active_set
   state.counters["unconverged_steps"] = unconverged;
   state.counters["pressure_iters"] = pressure_iters / n;
   state.counters["pressure_failed"] = pressure_failed;

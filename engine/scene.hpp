@@ -88,6 +88,9 @@ struct ContactSettings {
   // true: w follows the regime, starting from `relaxation`, by probes of neighbouring values on a
   // ladder within [min(1, relaxation), 1.98] (engine/relaxation_control.hpp); GS solvers and jacobi.
   bool adaptive_relaxation = false;
+  // coloured and banded: between full sweeps, sweep only the rows with P != 0 after the last full
+  // one; the solve ends only on a full sweep below `tolerance` (solvers/contact/gauss_seidel.cpp).
+  bool active_set = false;
   double margin = 0.05;           // candidate gap margin delta, as a fraction of d_max (-)
   // Activation [MODEL §6]: with `predictive` every candidate pair within the margin is a row (open
   // ones as u+ >= -g/h), so no contact that closes within the step is missed, even one closed by

@@ -164,6 +164,8 @@ void validateContacts(const ContactSettings &c) {
   inRange("contacts.tolerance", c.tolerance, 0, 1, true, true, "-, relative impulse change");
   intAtLeast("contacts.max_sweeps", c.max_sweeps, 1);
   inRange("contacts.relaxation", c.relaxation, 0, 2, true, true, "-");
+  if (c.active_set && c.solver != ContactSolverKind::Coloured && c.solver != ContactSolverKind::Banded)
+    refuse("contacts.active_set", "true", "only the coloured and banded solvers sweep an active set: false, or one of those");
   if (c.adaptive_relaxation && c.solver == ContactSolverKind::Apgd)
     refuse("contacts.adaptive_relaxation", "true", "apgd has no relaxation factor to adapt: false, or another solver");
   inRange("contacts.margin", c.margin, 0, 1, false, false, "-, a fraction of d_max");

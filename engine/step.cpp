@@ -89,6 +89,7 @@ void solveContactsStage(World &w, const StepContext &ctx, StepProfile &prof) {
   ContactSolveStats st = std::visit(
       [&](auto &s) { return s.solve(c.rows, c.colouring, w.grains.v, w.grains.inv_mass, ctx.solve); }, c.solver);
   prof.sweeps = st.sweeps;
+  prof.row_updates = st.row_updates;
   prof.residual = st.residual;
   prof.contacts_converged = st.converged;
   if (w.scene.contacts.adaptive_relaxation) c.relax.record(w.scene.contacts.relaxation, w.step, st.sweeps, st.converged);
@@ -127,7 +128,8 @@ StepContext makeContext(const World &w) {
                 s.walls.enabled, s.cell};
   ctx.solve = {s.contacts.tolerance, s.contacts.max_sweeps,
                s.contacts.adaptive_relaxation ? w.contacts.relax.omegaForStep(s.contacts.relaxation, w.step)
-                                              : s.contacts.relaxation};
+                                              : s.contacts.relaxation,
+               s.contacts.active_set};
   ctx.max_displacement = std::sqrt(vmax) * ctx.h;
   return ctx;
 }

@@ -56,6 +56,7 @@ const char *stageName(Stage s);
 struct StepProfile {
   std::array<double, static_cast<int>(Stage::Count)> seconds{};  // wall time per stage (s)
   int sweeps = 0;               // Gauss-Seidel sweeps this step (-)
+  uint64_t row_updates = 0;     // contact rows visited by those sweeps (-)
   double residual = 0.0;        // last relative impulse change (-)
   double max_displacement = 0.0;  // largest |v^n| h among the grains at the start of the step (m)
   bool contacts_converged = true;

@@ -348,9 +348,61 @@ TEST(Contacts, VectorSweepKernelIsBitIdenticalToScalar) {
   }
 }
 
-World continueWith(const World &start, ContactSolverKind kind, int max_sweeps, int steps) {
+// contacts.active_set on the heap's rows against plain sweeps from the same start: it must visit fewer
+// rows, end on a full sweep that meets the tolerance (so one more full sweep changes the impulses by
+// less than the tolerance too; a solve that stopped on a sweep of the active rows alone, with rows
+// left out that needed an impulse, would show here), and reach the same velocities.
+TEST(Contacts, ActiveSetVisitsFewerRowsAndStopsOnAFullSweep) {
+  const World w = settlingHeap();
+  const ContactState &c = w.contacts;
+  {  // the coloured layout; the banded one: SolversAgree and Determinism/banded_active_set
+    const std::vector<ContactRow> &rows = c.rows;
+    const std::vector<ContactRow> start = rows;
+    ContactSolveParams prm;
+    prm.tolerance = 1e-8;
+    prm.max_sweeps = 20000;
+    prm.relaxation = 1.8;
+    auto solve = [&](bool active, std::vector<ContactRow> &rs, std::vector<Vec2> &v) {
+      rs = start;
+      for (ContactRow &r : rs) r.p = 0;
+      v = w.grains.v;
+      for (Vec2 &u : v) u.y -= 1e-4;  // one step of gravity to resolve
+      prm.active_set = active;
+      return ColouredGS().solve(rs, c.colouring, v, w.grains.inv_mass, prm);
+    };
+    std::vector<ContactRow> rp, ra;
+    std::vector<Vec2> vp, va;
+    const ContactSolveStats sp = solve(false, rp, vp), sa = solve(true, ra, va);
+    std::size_t zero = 0;
+    for (const ContactRow &r : ra) zero += r.p == 0.0;
+    ColouredGS gs;
+    const auto [dsum, psum] = gs.sweep(ra, c.colouring, va, w.grains.inv_mass, prm.relaxation);
+    double vscale = 0, dv = 0;
+    for (std::size_t i = 0; i < vp.size(); ++i) {
+      vscale = std::max(vscale, norm(vp[i]));
+      dv = std::max(dv, norm(va[i] - vp[i]));
+    }
+    std::printf("active set on %zu rows (%zu at P = 0 after): %d sweeps, %llu row updates against %d, %llu (%.3fx); "
+                "next full sweep changes %.2e; max |dv| %.2e of %.2e m/s\n",
+                ra.size(), zero, sa.sweeps, static_cast<unsigned long long>(sa.row_updates), sp.sweeps,
+                static_cast<unsigned long long>(sp.row_updates),
+                static_cast<double>(sa.row_updates) / static_cast<double>(sp.row_updates), relativeChange(dsum, psum), dv,
+                vscale);
+    EXPECT_TRUE(sp.converged);
+    EXPECT_TRUE(sa.converged);
+    EXPECT_EQ(sp.row_updates, static_cast<uint64_t>(sp.sweeps) * rp.size());
+    EXPECT_GT(zero, ra.size() / 10) << "the heap has open rows to skip";
+    EXPECT_LT(sa.row_updates, sp.row_updates);
+    EXPECT_LT(sa.residual, prm.tolerance);
+    EXPECT_LT(relativeChange(dsum, psum), prm.tolerance);
+    EXPECT_LT(dv, 1e-5 * vscale);
+  }
+}
+
+World continueWith(const World &start, ContactSolverKind kind, int max_sweeps, int steps, bool active_set = false) {
   Scene s = start.scene;
   s.contacts.solver = kind;
+  s.contacts.active_set = active_set;
   s.contacts.tolerance = 1e-10;
   s.contacts.max_sweeps = max_sweeps;
   World w = makeWorld(s, start.grains);
@@ -370,6 +422,9 @@ TEST(Contacts, SolversAgree) {
   for (ContactSolverKind kind : {ContactSolverKind::Sequential, ContactSolverKind::Coloured, ContactSolverKind::Strip,
                                  ContactSolverKind::Banded})
     worlds.push_back(continueWith(start, kind, 100000, 5));
+  // contacts.active_set (solvers 4, 5): stops on the same full-sweep rule, so it agrees as closely.
+  worlds.push_back(continueWith(start, ContactSolverKind::Coloured, 100000, 5, true));
+  worlds.push_back(continueWith(start, ContactSolverKind::Banded, 100000, 5, true));
   double vscale = 0;
   for (const Vec2 &v : worlds[0].grains.v) vscale = std::max(vscale, norm(v));
   for (std::size_t s = 1; s < worlds.size(); ++s) {

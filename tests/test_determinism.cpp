@@ -109,6 +109,7 @@ struct Case {
   ContactSolverKind contacts;
   PressureSolverKind pressure;
   bool adaptive = false;  // contacts.adaptive_relaxation
+  bool active_set = false;  // contacts.active_set
 };
 // Names the case in test listings and ctest's log (instead of gtest's raw bytes).
 void PrintTo(const Case &c, std::ostream *os) { *os << c.name; }
@@ -119,6 +120,7 @@ TEST_P(Determinism, SameStateHashFor1To4Workers) {
   const Case &c = GetParam();
   Scene s = coupledScene(c.contacts, c.pressure);
   s.contacts.adaptive_relaxation = c.adaptive;
+  s.contacts.active_set = c.active_set;
   std::vector<WorkerRun> runs;
   for (int workers = 1; workers <= 4; ++workers) {
     runs.push_back(runWith(workers, s));
@@ -146,7 +148,9 @@ INSTANTIATE_TEST_SUITE_P(Solvers, Determinism,
                                            Case{"coloured_cg", ContactSolverKind::Coloured, PressureSolverKind::Cg},
                                            Case{"jacobi_cholmod", ContactSolverKind::Jacobi, PressureSolverKind::Cholmod},
                                            Case{"apgd_cg_lagged", ContactSolverKind::Apgd, PressureSolverKind::CgLagged},
-                                           Case{"adaptive_cg_lagged", ContactSolverKind::Coloured, PressureSolverKind::CgLagged, true}),
+                                           Case{"adaptive_cg_lagged", ContactSolverKind::Coloured, PressureSolverKind::CgLagged, true},
+                                           Case{"coloured_active_set", ContactSolverKind::Coloured, PressureSolverKind::CgLagged, false, true},
+                                           Case{"banded_active_set", ContactSolverKind::Banded, PressureSolverKind::CgLagged, false, true}),
                          [](const auto &param_info) { return std::string(param_info.param.name); });
 
 }  // namespace

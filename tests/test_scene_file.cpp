@@ -221,6 +221,8 @@ TEST(SceneValidate, EveryRangeErrorNamesFieldValueAndAllowedRange) {
       {{"contacts.max_sweeps=0"}, "contacts.max_sweeps", ">= 1"},
       {{"contacts.relaxation=2"}, "contacts.relaxation", "(0, 2)"},
       {{"contacts.adaptive_relaxation=true", "contacts.solver=apgd"}, "contacts.adaptive_relaxation", "apgd"},
+      {{"contacts.active_set=true", "contacts.solver=sequential"}, "contacts.active_set", "coloured and banded"},
+      {{"contacts.active_set=true", "contacts.solver=jacobi"}, "contacts.active_set", "coloured and banded"},
       {{"contacts.max_colours=65"}, "contacts.max_colours", "[1, 64]"},
       {{"contacts.margin=-0.1"}, "contacts.margin", "[0, 1]"},
       {{"contacts.overlap_correction=1.5"}, "contacts.overlap_correction", "[0, 1]"},
@@ -374,9 +376,10 @@ Scene everyFieldChanged() {
   c.restitution = 0.95;
   c.tolerance = 1e-6;
   c.max_sweeps = 777;
-  c.solver = ContactSolverKind::Sequential;
+  c.solver = ContactSolverKind::Banded;  // not the default, and one that takes active_set
   c.relaxation = 1.3;
   c.adaptive_relaxation = true;
+  c.active_set = true;
   c.margin = 0.1;
   c.predictive = !c.predictive;
   c.activation_gamma = 0.25;

@@ -417,6 +417,7 @@ void checkSceneMatches(const Scene &scene, const Checkpoint &c) {
   stored.gas.refresh_iterations = scene.gas.refresh_iterations;
   stored.contacts.relaxation = scene.contacts.relaxation;
   stored.contacts.adaptive_relaxation = scene.contacts.adaptive_relaxation;
+  stored.contacts.active_set = scene.contacts.active_set;
   // A Gauss-Seidel solver's state is the warm start alone: any of them continues another's run.
   if (isGaussSeidel(stored.contacts.solver) && isGaussSeidel(scene.contacts.solver)) {
     stored.contacts.solver = scene.contacts.solver;
@@ -427,7 +428,7 @@ void checkSceneMatches(const Scene &scene, const Checkpoint &c) {
   if (a != b)
     throw CheckpointError("the scene differs from the one the checkpoint was made with (only time.end, "
                           "output.checkpoint_interval, output.progress_interval, gas.lag, "
-                          "gas.refresh_iterations, contacts.relaxation, contacts.adaptive_relaxation and, among the Gauss-Seidel "
+                          "gas.refresh_iterations, contacts.relaxation, contacts.adaptive_relaxation, contacts.active_set and, among the Gauss-Seidel "
                           "solvers, contacts.solver, contacts.bands and contacts.max_colours may change on a resume): " +
                           firstDifference(a, b));
 }
@@ -440,6 +441,7 @@ std::string resumeChanges(const Scene &scene, const Checkpoint &c) {
   };
   note("contacts.relaxation", stored.contacts.relaxation, scene.contacts.relaxation);
   note("contacts.adaptive_relaxation", stored.contacts.adaptive_relaxation, scene.contacts.adaptive_relaxation);
+  note("contacts.active_set", stored.contacts.active_set, scene.contacts.active_set);
   note("contacts.solver", contactSolverName(stored.contacts.solver), contactSolverName(scene.contacts.solver));
   note("contacts.bands", stored.contacts.bands, scene.contacts.bands);
   note("contacts.max_colours", stored.contacts.max_colours, scene.contacts.max_colours);

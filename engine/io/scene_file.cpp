@@ -413,6 +413,7 @@ const std::vector<Field> &fields() {
       field("contacts", "solver", &S::contacts, &ContactSettings::solver),
       field("contacts", "relaxation", &S::contacts, &ContactSettings::relaxation),
       field("contacts", "adaptive_relaxation", &S::contacts, &ContactSettings::adaptive_relaxation),
+      field("contacts", "active_set", &S::contacts, &ContactSettings::active_set),
       field("contacts", "margin", &S::contacts, &ContactSettings::margin),
       field("contacts", "predictive", &S::contacts, &ContactSettings::predictive),
       field("contacts", "activation_gamma", &S::contacts, &ContactSettings::activation_gamma),

@@ -12,16 +12,73 @@ namespace {
 // The stopping rule's loop shared by the Gauss-Seidel solvers: sweep() -> {sum|dP|, sum P} until
 // the relative change is below the tolerance or the cap is reached.
 template <class Sweep>
-ContactSolveStats sweepToTolerance(bool empty, const ContactSolveParams &prm, Sweep &&sweep) {
+ContactSolveStats sweepToTolerance(std::size_t n_rows, const ContactSolveParams &prm, Sweep &&sweep) {
   ContactSolveStats st;
+  const bool empty = n_rows == 0;
   st.converged = empty;
   while (!empty && st.sweeps < prm.max_sweeps) {
     auto [dsum, psum] = sweep();
     ++st.sweeps;
+    st.row_updates += n_rows;
     st.residual = relativeChange(dsum, psum);
     if (st.residual < prm.tolerance) { st.converged = true; break; }
   }
   return st;
+}
+
+// The stopping loop with contacts.active_set. In a falling packing about half the rows are open
+// pairs within the margin whose impulse stays zero. Once a full sweep changes the impulses by less
+// than kPartitionBelow (the set of rows at zero has settled by then), the rows with P = 0 are moved
+// behind the others of their range (partition()); sweeps then cover only the rows before them
+// (active()) until the change has fallen to kActiveGain times that of the last full sweep, and a full
+// sweep follows, which partitions again. Only a full sweep below the tolerance ends the solve: the
+// stopping rule is the one without the option, on every row. Each pass counts as a sweep.
+// flip-small (coloured, to 12 ms): 0.61x the row updates of plain sweeps, 63.5 instead of 62.5 passes
+// per step; partitioning after the first full sweep and confirming only at the tolerance took 3x
+// the passes (bench/README.md).
+constexpr double kPartitionBelow = 0.3, kActiveGain = 0.5;
+
+template <class Full, class Partition, class Active>
+ContactSolveStats sweepActiveSet(std::size_t n_rows, const ContactSolveParams &prm, Full &&full, Partition &&partition,
+                                 Active &&active) {
+  ContactSolveStats st;
+  const bool empty = n_rows == 0;
+  st.converged = empty;
+  bool is_full = true;
+  double target = prm.tolerance;  // of the active sweeps
+  uint64_t n_active = n_rows;     // rows an active sweep visits: partition() returns it
+  while (!empty && st.sweeps < prm.max_sweeps) {
+    auto [dsum, psum] = is_full ? full() : active();
+    ++st.sweeps;
+    st.row_updates += is_full ? n_rows : n_active;
+    st.residual = relativeChange(dsum, psum);
+    if (is_full && st.residual < prm.tolerance) { st.converged = true; break; }
+    if (!is_full && st.residual < target) {
+      is_full = true;
+    } else if (is_full && st.residual < kPartitionBelow) {
+      n_active = partition();
+      is_full = false;
+      target = std::max(prm.tolerance, kActiveGain * st.residual);
+    }
+  }
+  return st;
+}
+
+// Moves the rows with P != 0 of each range [begin[c], begin[c+1]) to its front, c < n_ranges,
+// ranges in parallel; ends[c] = the end of those rows. Ranges for which `keep(c)` is false (serial
+// overflow ranges, whose row order matters) are left whole. std::partition is deterministic.
+// Returns the number of rows an active sweep visits.
+template <class Keep>
+uint64_t partitionActive(ContactRow *rows, const Colouring &col, int n_ranges, std::vector<uint32_t> &ends, Keep &&keep) {
+  ends.assign(col.begin.begin() + 1, col.begin.end());
+  tbb::parallel_for(0, n_ranges, [&](int c) {
+    if (!keep(c)) return;
+    ContactRow *e = std::partition(rows + col.begin[c], rows + col.begin[c + 1], [](const ContactRow &r) { return r.p != 0.0; });
+    ends[c] = static_cast<uint32_t>(e - rows);
+  });
+  uint64_t n = 0;
+  for (int c = 0; c < n_ranges; ++c) n += ends[c] - col.begin[c];
+  return n;
 }
 
 // {sum|dP|, sum P} from per-chunk or per-band partial sums {d0, p0, d1, p1, ...}, added in that
@@ -38,7 +95,7 @@ ContactSolveStats SequentialGS::solve(std::span<ContactRow> rows, const Colourin
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   for (const ContactRow &r : rows) applyImpulse(r, vp, im);
-  return sweepToTolerance(rows.empty(), prm, [&] {
+  return sweepToTolerance(rows.size(), prm, [&] {
     double dsum = 0, psum = 0;
     solveRows(rows.data(), 0, static_cast<uint32_t>(rows.size()), vp, im, prm.relaxation, dsum, psum);
     return std::pair{dsum, psum};
@@ -51,12 +108,14 @@ constexpr uint32_t kChunks = 16, kMinChunk = 256;
 
 // body(begin, end, partial sums, independent): `independent` says that no two of the rows share a
 // grain (false for the serial overflow colour).
+// ends: the end of each colour's rows to visit (null: whole colours).
 template <class Body>
-void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&body) {
+void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&body, const uint32_t *ends = nullptr) {
   const int n_par = col.parallelColours();
   partial.assign(std::size_t(n_par + 1) * kChunks * 2, 0.0);
   for (int c = 0; c < n_par; ++c) {
-    const uint32_t b = col.begin[c], e = col.begin[c + 1], n = e - b;
+    const uint32_t b = col.begin[c], e = ends ? ends[c] : col.begin[c + 1], n = e - b;
+    if (n == 0) continue;
     const uint32_t chunks = std::clamp<uint32_t>(n / kMinChunk, 1, kChunks);
     double *part = &partial[std::size_t(c) * kChunks * 2];
     // static_partitioner hands each worker the same contiguous block of chunks in every colour, so
@@ -72,15 +131,20 @@ void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&bo
 }
 }  // namespace
 
+std::pair<double, double> ColouredGS::sweepRanges(ContactRow *rp, const Colouring &col, const uint32_t *ends, Vec2 *vp,
+                                                  const double *im, double omega) {
+  forEachColour(
+      col, partial_,
+      [&](uint32_t b, uint32_t e, double *out, bool independent) {
+        sweepColourRange(independent ? kernel_ : SweepKernel::Scalar, rp, b, e, vp, im, omega, out);  // out: {0, 0}
+      },
+      ends);
+  return mergePartials(partial_);
+}
+
 std::pair<double, double> ColouredGS::sweep(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
                                             std::span<const double> inv_mass, double omega) {
-  Vec2 *vp = v.data();
-  const double *im = inv_mass.data();
-  ContactRow *rp = rows.data();
-  forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *out, bool independent) {
-    sweepColourRange(independent ? kernel_ : SweepKernel::Scalar, rp, b, e, vp, im, omega, out);  // out: {0, 0}
-  });
-  return mergePartials(partial_);
+  return sweepRanges(rows.data(), col, nullptr, v.data(), inv_mass.data(), omega);
 }
 
 ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
@@ -91,7 +155,13 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring 
   forEachColour(col, partial_, [&](uint32_t b, uint32_t e, double *, bool) {
     for (uint32_t k = b; k < e; ++k) applyImpulse(rp[k], vp, im);
   });
-  return sweepToTolerance(rows.empty(), prm, [&] { return sweep(rows, col, v, inv_mass, prm.relaxation); });
+  const double w = prm.relaxation;
+  if (!prm.active_set) return sweepToTolerance(rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); });
+  const int n_par = col.parallelColours();
+  return sweepActiveSet(
+      rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); },
+      [&] { return partitionActive(rp, col, n_par + 1, active_end_, [&](int c) { return c < n_par; }); },
+      [&] { return sweepRanges(rp, col, active_end_.data(), vp, im, w); });
 }
 
 namespace {
@@ -136,7 +206,7 @@ ContactSolveStats StripGS::solve(std::span<ContactRow> rows, const Colouring &ba
   forEachBandPhase(static_cast<int>(bands.begin.size()) - 2, [&](int b) {
     for (uint32_t k = bands.begin[b]; k < bands.begin[b + 1]; ++k) applyImpulse(rp[k], vp, im);
   });
-  return sweepToTolerance(rows.empty(), prm, [&] { return sweep(rows, bands, v, inv_mass, prm.relaxation); });
+  return sweepToTolerance(rows.size(), prm, [&] { return sweep(rows, bands, v, inv_mass, prm.relaxation); });
 }
 
 namespace {
@@ -147,17 +217,20 @@ int bandCount(const Colouring &col) {
 
 std::pair<double, double> BandedGS::sweep(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
                                           std::span<const double> inv_mass, double omega) {
-  Vec2 *vp = v.data();
-  const double *im = inv_mass.data();
-  ContactRow *rp = rows.data();
+  return sweepRanges(rows.data(), col, nullptr, v.data(), inv_mass.data(), omega);
+}
+
+std::pair<double, double> BandedGS::sweepRanges(ContactRow *rp, const Colouring &col, const uint32_t *ends, Vec2 *vp,
+                                                const double *im, double omega) {
   const int n = bandCount(col), slots = col.band_slots;
   partial_.assign(std::size_t(n) * 2, 0.0);
   forEachBandPhase(n, [&](int b) {
     double sums[2] = {0.0, 0.0};
     const uint32_t *cb = col.begin.data() + std::size_t(b) * slots;
+    const uint32_t *ce = ends ? ends + std::size_t(b) * slots : cb + 1;
     for (int c = 0; c < slots; ++c)  // the last slot is the band's overflow: its rows may share grains
-      if (cb[c] < cb[c + 1])
-        sweepColourRange(c + 1 < slots ? kernel_ : SweepKernel::Scalar, rp, cb[c], cb[c + 1], vp, im, omega, sums);
+      if (cb[c] < ce[c])
+        sweepColourRange(c + 1 < slots ? kernel_ : SweepKernel::Scalar, rp, cb[c], ce[c], vp, im, omega, sums);
     partial_[2 * b] = sums[0];
     partial_[2 * b + 1] = sums[1];
   });
@@ -174,7 +247,13 @@ ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Colouring &c
     for (uint32_t k = col.begin[std::size_t(b) * slots]; k < col.begin[std::size_t(b + 1) * slots]; ++k)
       applyImpulse(rp[k], vp, im);
   });
-  return sweepToTolerance(rows.empty(), prm, [&] { return sweep(rows, col, v, inv_mass, prm.relaxation); });
+  const double w = prm.relaxation;
+  if (!prm.active_set) return sweepToTolerance(rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); });
+  const int ranges = static_cast<int>(col.begin.size()) - 1;
+  return sweepActiveSet(
+      rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); },
+      [&] { return partitionActive(rp, col, ranges, active_end_, [&](int c) { return (c + 1) % slots != 0; }); },
+      [&] { return sweepRanges(rp, col, active_end_.data(), vp, im, w); });
 }
 
 }  // namespace gg

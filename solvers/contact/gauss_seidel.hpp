@@ -26,12 +26,16 @@ struct ContactSolveParams {
   double tolerance = 1e-4;   // stop when sum|dP| / sum|P| < tolerance (-)
   int max_sweeps = 2000;     // cap (-)
   double relaxation = 1.0;   // over-relaxation factor (-)
+  // Coloured and banded GS: between full sweeps, sweep only the rows whose impulse was not zero after
+  // the last full sweep; stop only on a full sweep below the tolerance (the same rule as without it).
+  bool active_set = false;
 };
 
 struct ContactSolveStats {
   int sweeps = 0;            // sweeps done (-)
   double residual = 0.0;     // last relative impulse change (-)
   bool converged = true;     // false: the cap was hit
+  uint64_t row_updates = 0;  // rows visited over all sweeps (-), GS solvers (0 for jacobi, apgd): the cost when sweeps differ in length
 };
 
 // The stopping rule of every contact solver: sum|dP| / sum P (1 when P = 0 and dP != 0).
@@ -122,8 +126,12 @@ class ColouredGS {
   SweepKernel kernel() const { return kernel_; }
 
  private:
+  // A sweep over rows [begin[c], ends[c]) of each colour (ends = null: whole colours).
+  std::pair<double, double> sweepRanges(ContactRow *rows, const Colouring &colouring, const uint32_t *ends, Vec2 *v,
+                                        const double *inv_m, double omega);
   SweepKernel kernel_;
   std::vector<double> partial_;  // per-chunk partial sums (scratch kept across sweeps)
+  std::vector<uint32_t> active_end_;  // active_set: end of each colour's rows with P != 0
 };
 
 // Banded coloured Gauss-Seidel: the rows come in horizontal bands, each coloured on its own
@@ -143,8 +151,11 @@ class BandedGS {
   SweepKernel kernel() const { return kernel_; }
 
  private:
+  std::pair<double, double> sweepRanges(ContactRow *rows, const Colouring &bands, const uint32_t *ends, Vec2 *v,
+                                        const double *inv_m, double omega);
   SweepKernel kernel_;
   std::vector<double> partial_;
+  std::vector<uint32_t> active_end_;  // active_set: end of each (band, colour) range's rows with P != 0
 };
 
 // Strip-decomposed Gauss-Seidel: the rows come in horizontal bands (partitionBands) and bands
