@@ -65,16 +65,26 @@ ContactSolveStats sweepActiveSet(std::size_t n_rows, const ContactSolveParams &p
 }
 
 // Moves the rows with P != 0 of each range [begin[c], begin[c+1]) to its front, c < n_ranges,
-// ranges in parallel; ends[c] = the end of those rows. Ranges for which `keep(c)` is false (serial
-// overflow ranges, whose row order matters) are left whole. std::partition is deterministic.
-// Returns the number of rows an active sweep visits.
+// ranges in parallel, keeping their order (the rows follow the grains' spatial order; std::partition
+// scrambled it and made a coloured sweep of the 160k packing 2.6x dearer per row); ends[c] = the
+// end of those rows. Ranges for which `keep(c)` is false (serial overflow ranges, whose row order
+// matters) are left whole. Returns the number of rows an active sweep visits.
 template <class Keep>
-uint64_t partitionActive(ContactRow *rows, const Colouring &col, int n_ranges, std::vector<uint32_t> &ends, Keep &&keep) {
+uint64_t partitionActive(ContactRow *rows, const Colouring &col, int n_ranges, std::vector<uint32_t> &ends,
+                         std::vector<ContactRow> &scratch, Keep &&keep) {
   ends.assign(col.begin.begin() + 1, col.begin.end());
+  scratch.resize(col.begin.back());
   tbb::parallel_for(0, n_ranges, [&](int c) {
     if (!keep(c)) return;
-    ContactRow *e = std::partition(rows + col.begin[c], rows + col.begin[c + 1], [](const ContactRow &r) { return r.p != 0.0; });
-    ends[c] = static_cast<uint32_t>(e - rows);
+    ContactRow *front = rows + col.begin[c], *const e = rows + col.begin[c + 1];
+    ContactRow *const s0 = scratch.data() + col.begin[c];
+    ContactRow *s = s0;
+    for (const ContactRow *r = front; r < e; ++r) {  // front never passes r: in place
+      if (r->p != 0.0) *front++ = *r;
+      else *s++ = *r;
+    }
+    ends[c] = static_cast<uint32_t>(front - rows);
+    std::copy(s0, s, front);
   });
   uint64_t n = 0;
   for (int c = 0; c < n_ranges; ++c) n += ends[c] - col.begin[c];
@@ -160,7 +170,7 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring 
   const int n_par = col.parallelColours();
   return sweepActiveSet(
       rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); },
-      [&] { return partitionActive(rp, col, n_par + 1, active_end_, [&](int c) { return c < n_par; }); },
+      [&] { return partitionActive(rp, col, n_par + 1, active_end_, idle_, [&](int c) { return c < n_par; }); },
       [&] { return sweepRanges(rp, col, active_end_.data(), vp, im, w); });
 }
 
@@ -252,7 +262,7 @@ ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Colouring &c
   const int ranges = static_cast<int>(col.begin.size()) - 1;
   return sweepActiveSet(
       rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); },
-      [&] { return partitionActive(rp, col, ranges, active_end_, [&](int c) { return (c + 1) % slots != 0; }); },
+      [&] { return partitionActive(rp, col, ranges, active_end_, idle_, [&](int c) { return (c + 1) % slots != 0; }); },
       [&] { return sweepRanges(rp, col, active_end_.data(), vp, im, w); });
 }
 

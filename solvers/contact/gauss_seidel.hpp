@@ -132,6 +132,7 @@ class ColouredGS {
   SweepKernel kernel_;
   std::vector<double> partial_;  // per-chunk partial sums (scratch kept across sweeps)
   std::vector<uint32_t> active_end_;  // active_set: end of each colour's rows with P != 0
+  std::vector<ContactRow> idle_;      // active_set: scratch of the rows set aside
 };
 
 // Banded coloured Gauss-Seidel: the rows come in horizontal bands, each coloured on its own
@@ -156,6 +157,7 @@ class BandedGS {
   SweepKernel kernel_;
   std::vector<double> partial_;
   std::vector<uint32_t> active_end_;  // active_set: end of each (band, colour) range's rows with P != 0
+  std::vector<ContactRow> idle_;      // active_set: scratch of the rows set aside
 };
 
 // Strip-decomposed Gauss-Seidel: the rows come in horizontal bands (partitionBands) and bands
