@@ -29,13 +29,12 @@ ContactSolveStats sweepToTolerance(std::size_t n_rows, const ContactSolveParams 
 // The stopping loop with contacts.active_set. In a falling packing about half the rows are open
 // pairs within the margin whose impulse stays zero. Once a full sweep changes the impulses by less
 // than kPartitionBelow (the set of rows at zero has settled by then), the rows with P = 0 are moved
-// behind the others of their range (partition()); sweeps then cover only the rows before them
-// (active()) until the change has fallen to kActiveGain times that of the last full sweep, and a full
-// sweep follows, which partitions again. Only a full sweep below the tolerance ends the solve: the
-// stopping rule is the one without the option, on every row. Each pass counts as a sweep.
-// flip-small (coloured, to 12 ms): 0.61x the row updates of plain sweeps, 63.5 instead of 62.5 passes
-// per step; partitioning after the first full sweep and confirming only at the tolerance took 3x
-// the passes (bench/README.md).
+// behind the others of their range (partition(false)); sweeps then cover only the rows before them
+// (active()) until the change has fallen to kActiveGain times that of the last full sweep, and a
+// full sweep follows. Only a full sweep below the tolerance ends the solve: the stopping rule is the
+// one without the option, on every row. Each pass counts as a sweep. Measured on flip-small and the
+// 160k packing in bench/README.md; partitioning after the first full sweep and confirming only at
+// the tolerance took 3x the passes.
 constexpr double kPartitionBelow = 0.3, kActiveGain = 0.5;
 
 template <class Full, class Partition, class Active>
@@ -47,6 +46,8 @@ ContactSolveStats sweepActiveSet(std::size_t n_rows, const ContactSolveParams &p
   bool is_full = true;
   double target = prm.tolerance;  // of the active sweeps
   uint64_t n_active = n_rows;     // rows an active sweep visits: partition() returns it
+  bool partitioned = false;
+  double active_residual = 0;  // of the last active sweep
   while (!empty && st.sweeps < prm.max_sweeps) {
     auto [dsum, psum] = is_full ? full() : active();
     ++st.sweeps;
@@ -55,8 +56,13 @@ ContactSolveStats sweepActiveSet(std::size_t n_rows, const ContactSolveParams &p
     if (is_full && st.residual < prm.tolerance) { st.converged = true; break; }
     if (!is_full && st.residual < target) {
       is_full = true;
+      active_residual = st.residual;
     } else if (is_full && st.residual < kPartitionBelow) {
-      n_active = partition();
+      // A full sweep that changed more than the active one before it met rows set aside that
+      // needed an impulse: bring those back (`partition(true)`, a scan of the set-aside rows).
+      if (!partitioned) n_active = partition(false);
+      else if (st.residual > active_residual) n_active = partition(true);
+      partitioned = true;
       is_full = false;
       target = std::max(prm.tolerance, kActiveGain * st.residual);
     }
@@ -67,16 +73,29 @@ ContactSolveStats sweepActiveSet(std::size_t n_rows, const ContactSolveParams &p
 // Moves the rows with P != 0 of each range [begin[c], begin[c+1]) to its front, c < n_ranges,
 // ranges in parallel, keeping their order (the rows follow the grains' spatial order; std::partition
 // scrambled it and made a coloured sweep of the 160k packing 2.6x dearer per row); ends[c] = the
-// end of those rows. Ranges for which `keep(c)` is false (serial overflow ranges, whose row order
-// matters) are left whole. Returns the number of rows an active sweep visits.
+// end of those rows. `again`: only the rows set aside before are scanned, and those with P != 0
+// swapped to the end of the front part (few rows; a full stable partition of the 160k packing's
+// 12 MB of rows several times per step cost more than the sweeps it saved). Ranges for which
+// `keep(c)` is false (serial overflow ranges, whose row order matters) are left whole. Returns the
+// number of rows an active sweep visits.
 template <class Keep>
-uint64_t partitionActive(ContactRow *rows, const Colouring &col, int n_ranges, std::vector<uint32_t> &ends,
+uint64_t partitionActive(bool again, ContactRow *rows, const Colouring &col, int n_ranges, std::vector<uint32_t> &ends,
                          std::vector<ContactRow> &scratch, Keep &&keep) {
-  ends.assign(col.begin.begin() + 1, col.begin.end());
-  scratch.resize(col.begin.back());
+  if (!again) {
+    ends.assign(col.begin.begin() + 1, col.begin.end());
+    scratch.resize(col.begin.back());
+  }
   tbb::parallel_for(0, n_ranges, [&](int c) {
     if (!keep(c)) return;
-    ContactRow *front = rows + col.begin[c], *const e = rows + col.begin[c + 1];
+    ContactRow *const e = rows + col.begin[c + 1];
+    if (again) {
+      ContactRow *front = rows + ends[c];
+      for (ContactRow *r = front; r < e; ++r)
+        if (r->p != 0.0) std::swap(*r, *front++);
+      ends[c] = static_cast<uint32_t>(front - rows);
+      return;
+    }
+    ContactRow *front = rows + col.begin[c];
     ContactRow *const s0 = scratch.data() + col.begin[c];
     ContactRow *s = s0;
     for (const ContactRow *r = front; r < e; ++r) {  // front never passes r: in place
@@ -118,24 +137,31 @@ constexpr uint32_t kChunks = 16, kMinChunk = 256;
 
 // body(begin, end, partial sums, independent): `independent` says that no two of the rows share a
 // grain (false for the serial overflow colour).
-// ends: the end of each colour's rows to visit (null: whole colours).
+// Chunk k of a colour of n rows: rows [b + n k / chunks, b + n (k + 1) / chunks).
+uint32_t chunkCount(uint32_t n) { return std::clamp<uint32_t>(n / kMinChunk, 1, kChunks); }
+
+// chunk_ends: the end of the rows to visit in each chunk, chunks numbered over all colours in
+// order (null: whole chunks); the overflow colour is always visited whole.
 template <class Body>
-void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&body, const uint32_t *ends = nullptr) {
+void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&body, const uint32_t *chunk_ends = nullptr) {
   const int n_par = col.parallelColours();
   partial.assign(std::size_t(n_par + 1) * kChunks * 2, 0.0);
+  uint32_t first = 0;  // number of the colour's first chunk
   for (int c = 0; c < n_par; ++c) {
-    const uint32_t b = col.begin[c], e = ends ? ends[c] : col.begin[c + 1], n = e - b;
-    if (n == 0) continue;
-    const uint32_t chunks = std::clamp<uint32_t>(n / kMinChunk, 1, kChunks);
+    const uint32_t b = col.begin[c], n = col.begin[c + 1] - b;
+    const uint32_t chunks = chunkCount(n);
     double *part = &partial[std::size_t(c) * kChunks * 2];
     // static_partitioner hands each worker the same contiguous block of chunks in every colour, so
     // a worker keeps touching the same (spatially sorted) grains: cache lines stay on one core.
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, chunks, 1),
                       [&](const tbb::blocked_range<uint32_t> &rc) {
                         for (uint32_t k = rc.begin(); k < rc.end(); ++k)
-                          body(b + uint64_t(n) * k / chunks, b + uint64_t(n) * (k + 1) / chunks, part + 2 * k, true);
+                          body(b + uint32_t(uint64_t(n) * k / chunks),
+                               chunk_ends ? chunk_ends[first + k] : b + uint32_t(uint64_t(n) * (k + 1) / chunks),
+                               part + 2 * k, true);
                       },
                       tbb::static_partitioner{});
+    first += chunks;
   }
   body(col.begin[n_par], col.begin[n_par + 1], &partial[std::size_t(n_par) * kChunks * 2], false);
 }
@@ -167,10 +193,24 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring 
   });
   const double w = prm.relaxation;
   if (!prm.active_set) return sweepToTolerance(rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); });
+  // Rows are set aside within each chunk of a colour, not within the colour: a worker then sweeps
+  // the same grains in full and in active sweeps (set aside per colour, the full sweeps' halves each
+  // spanned the whole packing and the two cores fought over its cache lines: 2.95 ms per full sweep
+  // of the 160k step instead of 0.9).
   const int n_par = col.parallelColours();
+  chunks_.begin.clear();
+  for (int c = 0; c < n_par; ++c) {
+    const uint32_t b = col.begin[c], n = col.begin[c + 1] - b, chunks = chunkCount(n);
+    for (uint32_t k = 0; k < chunks; ++k) chunks_.begin.push_back(b + uint32_t(uint64_t(n) * k / chunks));
+  }
+  const int n_chunks = static_cast<int>(chunks_.begin.size());
+  chunks_.begin.push_back(col.begin[n_par]);  // the overflow colour: kept whole
+  chunks_.begin.push_back(col.begin[n_par + 1]);
   return sweepActiveSet(
       rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); },
-      [&] { return partitionActive(rp, col, n_par + 1, active_end_, idle_, [&](int c) { return c < n_par; }); },
+      [&](bool again) {
+        return partitionActive(again, rp, chunks_, n_chunks + 1, active_end_, idle_, [&](int c) { return c < n_chunks; });
+      },
       [&] { return sweepRanges(rp, col, active_end_.data(), vp, im, w); });
 }
 
@@ -262,7 +302,7 @@ ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Colouring &c
   const int ranges = static_cast<int>(col.begin.size()) - 1;
   return sweepActiveSet(
       rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); },
-      [&] { return partitionActive(rp, col, ranges, active_end_, idle_, [&](int c) { return (c + 1) % slots != 0; }); },
+      [&](bool again) { return partitionActive(again, rp, col, ranges, active_end_, idle_, [&](int c) { return (c + 1) % slots != 0; }); },
       [&] { return sweepRanges(rp, col, active_end_.data(), vp, im, w); });
 }
 

@@ -126,13 +126,14 @@ class ColouredGS {
   SweepKernel kernel() const { return kernel_; }
 
  private:
-  // A sweep over rows [begin[c], ends[c]) of each colour (ends = null: whole colours).
+  // A sweep over each colour's chunks, chunk k's rows up to chunk_ends[k] (null: whole chunks).
   std::pair<double, double> sweepRanges(ContactRow *rows, const Colouring &colouring, const uint32_t *ends, Vec2 *v,
                                         const double *inv_m, double omega);
   SweepKernel kernel_;
   std::vector<double> partial_;  // per-chunk partial sums (scratch kept across sweeps)
-  std::vector<uint32_t> active_end_;  // active_set: end of each colour's rows with P != 0
+  std::vector<uint32_t> active_end_;  // active_set: end of each chunk's rows with P != 0
   std::vector<ContactRow> idle_;      // active_set: scratch of the rows set aside
+  Colouring chunks_;                  // active_set: the chunks of the colours as ranges, then the overflow
 };
 
 // Banded coloured Gauss-Seidel: the rows come in horizontal bands, each coloured on its own
