@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <numbers>
 #include <random>
 #include <sstream>
@@ -613,17 +614,25 @@ struct DriverRun {
   std::string log;
 };
 
-DriverRun runDriver(const Scene &s, const std::string &name) {
-  TempDir dir(name);
-  const fs::path run = dir.path / "run";
-  prepareRunDirectory(run, false);
+// A RunDriver of the flipped scene in a fresh run directory, logging into `log`, no progress lines.
+struct QuietDriver {
+  TempDir dir;
+  fs::path run;
   std::ostringstream log;
-  RunOptions opts;
-  opts.log = &log;
-  opts.progress = false;
-  RunDriver d(flipWorld(s), run, opts);
-  DriverRun r{d.run(), log.str()};
-  return r;
+  std::unique_ptr<RunDriver> d;
+  QuietDriver(const Scene &s, const std::string &name) : dir(name), run(dir.path / "run") {
+    prepareRunDirectory(run, false);
+    RunOptions opts;
+    opts.log = &log;
+    opts.progress = false;
+    d = std::make_unique<RunDriver>(flipWorld(s), run, opts);
+  }
+};
+
+DriverRun runDriver(const Scene &s, const std::string &name) {
+  QuietDriver q(s, name);
+  const RunSummary sum = q.d->run();
+  return {sum, q.log.str()};
 }
 
 Scene starvedScene() {
@@ -708,14 +717,9 @@ TEST(HardCases, TooLargeTimeStepIsWarnedAbout) {
 TEST(HardCases, NonFiniteStateStopsTheRunAndWritesNothingOfIt) {
   Scene s = starvedScene();
   s.output.checkpoint_interval = 0;  // finish() writes the only checkpoint: none must come
-  TempDir dir("non_finite");
-  const fs::path run = dir.path / "run";
-  prepareRunDirectory(run, false);
-  std::ostringstream log;
-  RunOptions opts;
-  opts.log = &log;
-  opts.progress = false;
-  RunDriver d(flipWorld(s), run, opts);
+  QuietDriver q(s, "non_finite");
+  RunDriver &d = *q.d;
+  const fs::path &run = q.run;
   d.start();
   for (int k = 0; k < 3; ++k) ASSERT_TRUE(d.advance());
   ASSERT_TRUE(finiteState(d.world()));
@@ -738,7 +742,7 @@ TEST(HardCases, NonFiniteStateStopsTheRunAndWritesNothingOfIt) {
   EXPECT_EQ(sum.series_rows, 4u) << "rows of steps 0-3 only";
   EXPECT_EQ(csv.find("nan"), std::string::npos) << csv;
   EXPECT_EQ(csv.find("inf"), std::string::npos) << csv;
-  EXPECT_NE(log.str().find("stopped on a non-finite state"), std::string::npos) << log.str();
+  EXPECT_NE(q.log.str().find("stopped on a non-finite state"), std::string::npos) << q.log.str();
 }
 
 // The same through the CLI on a built-in scene: exit 3 on the stop rule, 0 with warnings without it.
