@@ -135,13 +135,15 @@ namespace {
 // Chunk bounds depend only on the colour's size: a chunk is >= kMinChunk rows, at most kChunks per colour.
 constexpr uint32_t kChunks = 16, kMinChunk = 256;
 
-// body(begin, end, partial sums, independent): `independent` says that no two of the rows share a
-// grain (false for the serial overflow colour).
-// Chunk k of a colour of n rows: rows [b + n k / chunks, b + n (k + 1) / chunks).
+// A colour of n rows starting at row b is cut into chunkCount(n) chunks; chunk k starts at
+// chunkBegin(b, n, k, chunks) (k = chunks: the colour's end).
 uint32_t chunkCount(uint32_t n) { return std::clamp<uint32_t>(n / kMinChunk, 1, kChunks); }
+uint32_t chunkBegin(uint32_t b, uint32_t n, uint32_t k, uint32_t chunks) { return b + uint32_t(uint64_t(n) * k / chunks); }
 
-// chunk_ends: the end of the rows to visit in each chunk, chunks numbered over all colours in
-// order (null: whole chunks); the overflow colour is always visited whole.
+// body(begin, end, partial sums, independent): `independent` says that no two of the rows share a
+// grain (false for the serial overflow colour). chunk_ends: the end of the rows to visit in each
+// chunk, chunks numbered over all colours in order (null: whole chunks); the overflow colour is
+// always visited whole.
 template <class Body>
 void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&body, const uint32_t *chunk_ends = nullptr) {
   const int n_par = col.parallelColours();
@@ -156,9 +158,8 @@ void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&bo
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, chunks, 1),
                       [&](const tbb::blocked_range<uint32_t> &rc) {
                         for (uint32_t k = rc.begin(); k < rc.end(); ++k)
-                          body(b + uint32_t(uint64_t(n) * k / chunks),
-                               chunk_ends ? chunk_ends[first + k] : b + uint32_t(uint64_t(n) * (k + 1) / chunks),
-                               part + 2 * k, true);
+                          body(chunkBegin(b, n, k, chunks),
+                               chunk_ends ? chunk_ends[first + k] : chunkBegin(b, n, k + 1, chunks), part + 2 * k, true);
                       },
                       tbb::static_partitioner{});
     first += chunks;
@@ -192,7 +193,8 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring 
     for (uint32_t k = b; k < e; ++k) applyImpulse(rp[k], vp, im);
   });
   const double w = prm.relaxation;
-  if (!prm.active_set) return sweepToTolerance(rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); });
+  auto full = [&] { return sweepRanges(rp, col, nullptr, vp, im, w); };
+  if (!prm.active_set) return sweepToTolerance(rows.size(), prm, full);
   // Rows are set aside within each chunk of a colour, not within the colour: a worker then sweeps
   // the same grains in full and in active sweeps (set aside per colour, the full sweeps' halves each
   // spanned the whole packing and the two cores fought over its cache lines: 2.95 ms per full sweep
@@ -201,13 +203,13 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring 
   chunks_.begin.clear();
   for (int c = 0; c < n_par; ++c) {
     const uint32_t b = col.begin[c], n = col.begin[c + 1] - b, chunks = chunkCount(n);
-    for (uint32_t k = 0; k < chunks; ++k) chunks_.begin.push_back(b + uint32_t(uint64_t(n) * k / chunks));
+    for (uint32_t k = 0; k < chunks; ++k) chunks_.begin.push_back(chunkBegin(b, n, k, chunks));
   }
   const int n_chunks = static_cast<int>(chunks_.begin.size());
   chunks_.begin.push_back(col.begin[n_par]);  // the overflow colour: kept whole
   chunks_.begin.push_back(col.begin[n_par + 1]);
   return sweepActiveSet(
-      rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); },
+      rows.size(), prm, full,
       [&](bool again) {
         return partitionActive(again, rp, chunks_, n_chunks + 1, active_end_, idle_, [&](int c) { return c < n_chunks; });
       },
@@ -298,10 +300,11 @@ ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Colouring &c
       applyImpulse(rp[k], vp, im);
   });
   const double w = prm.relaxation;
-  if (!prm.active_set) return sweepToTolerance(rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); });
+  auto full = [&] { return sweepRanges(rp, col, nullptr, vp, im, w); };
+  if (!prm.active_set) return sweepToTolerance(rows.size(), prm, full);
   const int ranges = static_cast<int>(col.begin.size()) - 1;
   return sweepActiveSet(
-      rows.size(), prm, [&] { return sweepRanges(rp, col, nullptr, vp, im, w); },
+      rows.size(), prm, full,
       [&](bool again) { return partitionActive(again, rp, col, ranges, active_end_, idle_, [&](int c) { return (c + 1) % slots != 0; }); },
       [&] { return sweepRanges(rp, col, active_end_.data(), vp, im, w); });
 }
