@@ -9,7 +9,9 @@
 //                                                    steps (untimed), so the matrix evolves
 //                                                    (cg_lagged_N: refresh every N steps; _guess0 / _guess2:
 //                                                    initial guess p^n / quadratic, default linear;
-//                                                    _supernodal: CHOLMOD's supernodal factor)
+//                                                    _supernodal: CHOLMOD's supernodal factor;
+//                                                    _serial_solve: CHOLMOD's serial triangular
+//                                                    solves, gas.parallel_solve = false)
 //
 // Grids: 160 across (the paper, 160 x 194), 320 (320 x 389) and 640 (640 x 777). Each pressure
 // benchmark reports `ms_per_step` (wall) and `cpu_ms_per_step` (calling thread), and
@@ -134,13 +136,15 @@ StepTime cholmodReference(int nx) {
   return t;
 }
 
-void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supernodal, int lag, int guess = -1) {
+void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supernodal, int lag, int guess = -1,
+                     bool parallel_solve = true) {
   const int nx = static_cast<int>(state.range(0));
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
   const StepTime ref = cholmodReference(nx);
   Grains g = paperGrains();
   GasSettings gs = settings(nx, kind, supernodal, lag);
   if (guess >= 0) gs.guess_order = guess;  // otherwise the scene default
+  gs.parallel_solve = parallel_solve;
   GasPhase gas(gs, kPaperCell, g);
   // Past the first steps' transient (fewer on the big grids, where a CG step takes seconds); any
   // window of `lag` consecutive solves holds exactly one refresh.
@@ -204,6 +208,12 @@ GAS_PRESSURE_BENCH(cg_lagged_50_supernodal, PressureSolverKind::CgLagged, true, 
 BENCHMARK_CAPTURE(BM_PressureStep, cg_lagged_50_guess0, PressureSolverKind::CgLagged, false, 50, 0)
     ->ArgsProduct({GAS_SMALL_GRIDS})->ArgName("nx")->UseManualTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_PressureStep, cg_lagged_50_guess2, PressureSolverKind::CgLagged, false, 50, 2)
+    ->ArgsProduct({GAS_SMALL_GRIDS})->ArgName("nx")->UseManualTime()->Unit(benchmark::kMillisecond);
+// CHOLMOD's own serial triangular solves (gas.parallel_solve = false) beside the default two-worker
+// ones, for the refactorising and the lagged solver.
+BENCHMARK_CAPTURE(BM_PressureStep, cholmod_serial_solve, PressureSolverKind::Cholmod, false, 10, -1, false)
+    ->ArgsProduct({GAS_SMALL_GRIDS})->ArgName("nx")->UseManualTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_PressureStep, cg_lagged_50_serial_solve, PressureSolverKind::CgLagged, false, 50, -1, false)
     ->ArgsProduct({GAS_SMALL_GRIDS})->ArgName("nx")->UseManualTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace

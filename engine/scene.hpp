@@ -126,6 +126,10 @@ struct GasSettings {
   // 160 x 194 grid 4.9 ms per step against 30 ms for refactorising every step (bench/README.md).
   PressureSolverKind solver = PressureSolverKind::CgLagged;
   bool supernodal = false;        // cholmod: supernodal instead of simplicial factorisation
+  // cholmod, cg-lagged with the simplicial factor: the triangular solves on two workers, the two
+  // halves of the nested-dissection tree at once (solvers/pressure/subtree_solve.hpp). The same bits
+  // for any worker count; differs from the serial solve by round-off (the top separator's sums).
+  bool parallel_solve = true;
   double tolerance = 1e-10;       // cg, cg-lagged: relative residual (-)
   int max_iterations = 1000;      // cg, cg-lagged (-)
   int lag = 50;                   // cg-lagged: refactorise the preconditioner every this many steps (-)

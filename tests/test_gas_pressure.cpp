@@ -273,9 +273,10 @@ TEST(GasPressure, SolversAgreeOnOneStep) {
   // well below 1e-8; direct solvers agree to ~1e-14.
   const CellBox box{0.014, 0.017};
   const Grains g = gapPacking(box, 4e-3, 9);
-  auto stepWith = [&](PressureSolverKind kind, bool supernodal) {
+  auto stepWith = [&](PressureSolverKind kind, bool supernodal, bool parallel_solve = true) {
     GasSettings s = gasSettings(40, kind);
     s.supernodal = supernodal;
+    s.parallel_solve = parallel_solve;
     s.tolerance = 1e-13;
     GasPhase gas(s, box, g);
     randomPressure(gas, 21, 300.0);
@@ -286,13 +287,15 @@ TEST(GasPressure, SolversAgreeOnOneStep) {
   const std::vector<double> ref = stepWith(PressureSolverKind::Cholmod, false);
   struct Case {
     PressureSolverKind kind;
-    bool supernodal;
+    bool supernodal, parallel_solve;
     const char *name;
   };
-  for (Case c : {Case{PressureSolverKind::Cholmod, true, "cholmod-supernodal"},
-                 Case{PressureSolverKind::Umfpack, false, "umfpack"}, Case{PressureSolverKind::Cg, false, "cg"},
-                 Case{PressureSolverKind::CgLagged, false, "cg-lagged"}}) {
-    const double d = relDiff(stepWith(c.kind, c.supernodal), ref);
+  for (Case c : {Case{PressureSolverKind::Cholmod, false, false, "cholmod-serial-solve"},
+                 Case{PressureSolverKind::Cholmod, true, true, "cholmod-supernodal"},
+                 Case{PressureSolverKind::Umfpack, false, true, "umfpack"}, Case{PressureSolverKind::Cg, false, true, "cg"},
+                 Case{PressureSolverKind::CgLagged, false, true, "cg-lagged"},
+                 Case{PressureSolverKind::CgLagged, false, false, "cg-lagged-serial"}}) {
+    const double d = relDiff(stepWith(c.kind, c.supernodal, c.parallel_solve), ref);
     std::printf("  %-18s |p - p_cholmod| / |p_cholmod| = %.3e\n", c.name, d);
     EXPECT_LT(d, 1e-8) << c.name;
   }

@@ -401,6 +401,7 @@ Scene everyFieldChanged() {
   a.velocity_average = VelocityAverage::Flux;
   a.solver = PressureSolverKind::Umfpack;  // not the default (cg-lagged since 9969d40)
   a.supernodal = true;
+  a.parallel_solve = false;
   a.tolerance = 1e-12;
   a.max_iterations = 500;
   a.lag = 7;

@@ -415,6 +415,7 @@ void checkSceneMatches(const Scene &scene, const Checkpoint &c) {
   stored.output.progress_interval = scene.output.progress_interval;
   stored.gas.lag = scene.gas.lag;
   stored.gas.refresh_iterations = scene.gas.refresh_iterations;
+  stored.gas.parallel_solve = scene.gas.parallel_solve;
   stored.contacts.relaxation = scene.contacts.relaxation;
   stored.contacts.adaptive_relaxation = scene.contacts.adaptive_relaxation;
   stored.contacts.active_set = scene.contacts.active_set;
@@ -428,7 +429,7 @@ void checkSceneMatches(const Scene &scene, const Checkpoint &c) {
   if (a != b)
     throw CheckpointError("the scene differs from the one the checkpoint was made with (only time.end, "
                           "output.checkpoint_interval, output.progress_interval, gas.lag, "
-                          "gas.refresh_iterations, contacts.relaxation, contacts.adaptive_relaxation, contacts.active_set and, among the Gauss-Seidel "
+                          "gas.refresh_iterations, gas.parallel_solve, contacts.relaxation, contacts.adaptive_relaxation, contacts.active_set and, among the Gauss-Seidel "
                           "solvers, contacts.solver, contacts.bands and contacts.max_colours may change on a resume): " +
                           firstDifference(a, b));
 }
@@ -449,6 +450,9 @@ std::string resumeChanges(const Scene &scene, const Checkpoint &c) {
     note("gas.lag", stored.gas.lag, scene.gas.lag);
     note("gas.refresh_iterations", stored.gas.refresh_iterations, scene.gas.refresh_iterations);
   }
+  if (scene.gas.enabled && !scene.gas.supernodal &&
+      (scene.gas.solver == PressureSolverKind::CgLagged || scene.gas.solver == PressureSolverKind::Cholmod))
+    note("gas.parallel_solve", stored.gas.parallel_solve, scene.gas.parallel_solve);
   return out;
 }
 

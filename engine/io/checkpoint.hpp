@@ -83,7 +83,8 @@ Checkpoint readCheckpoint(const std::filesystem::path &file);
 // time.end, output.checkpoint_interval and output.progress_interval may differ (a resume may run
 // further; the wall-clock settings change nothing in the state), and so may the solver knobs that
 // change the path to a solution but not the solution: gas.lag and gas.refresh_iterations (when
-// cg-lagged refreshes its preconditioner), contacts.relaxation and contacts.adaptive_relaxation (the
+// cg-lagged refreshes its preconditioner), gas.parallel_solve (the order of the triangular solves'
+// sums), contacts.relaxation and contacts.adaptive_relaxation (the
 // frictionless step's velocities are unique, any factor in (0, 2) converges to them). A long run whose solve slowed
 // down can continue with other settings; its state then differs from the uninterrupted run's within
 // the solvers' tolerances, so the trajectory is no longer bit-identical.

@@ -434,6 +434,7 @@ const std::vector<Field> &fields() {
       field("gas", "velocity_average", &S::gas, &GasSettings::velocity_average),
       field("gas", "solver", &S::gas, &GasSettings::solver),
       field("gas", "supernodal", &S::gas, &GasSettings::supernodal),
+      field("gas", "parallel_solve", &S::gas, &GasSettings::parallel_solve),
       field("gas", "tolerance", &S::gas, &GasSettings::tolerance),
       field("gas", "max_iterations", &S::gas, &GasSettings::max_iterations),
       field("gas", "lag", &S::gas, &GasSettings::lag),

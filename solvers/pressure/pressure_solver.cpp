@@ -14,6 +14,8 @@
 #include <type_traits>
 #include <variant>
 
+#include "solvers/pressure/subtree_solve.hpp"
+
 namespace gg {
 
 const char *pressureSolverName(PressureSolverKind kind) {
@@ -57,6 +59,7 @@ class CholmodFactor : public Decomp {
     std::copy_n(static_cast<const double *>(X_->x), n, x);
     return true;
   }
+  const cholmod_factor *factor() const { return this->m_cholmodFactor; }
 
  private:
   cholmod_dense *X_ = nullptr, *Y_ = nullptr, *E_ = nullptr;
@@ -69,7 +72,7 @@ using SupernodalFactor = CholmodFactor<Eigen::CholmodSupernodalLLT<PressureMatri
 // The full matrix is passed; CHOLMOD reads its lower triangle.
 class DirectFactor {
  public:
-  explicit DirectFactor(bool supernodal) {
+  DirectFactor(bool supernodal, bool parallel_solve) : parallel_solve_(parallel_solve) {
     if (supernodal)
       f_ = std::make_unique<SupernodalFactor>();
     else
@@ -83,9 +86,15 @@ class DirectFactor {
     return std::visit([&](auto &f) { f->analyzePattern(A); return f->info() == Eigen::Success; }, f_);
   }
   bool factorize(const PressureMatrix &A) {
-    return std::visit([&](auto &f) { f->factorize(A); return f->info() == Eigen::Success; }, f_);
+    const bool ok = std::visit([&](auto &f) { f->factorize(A); return f->info() == Eigen::Success; }, f_);
+    if (ok) planSubtreeSolve();
+    return ok;
   }
   bool solveInto(const double *b, double *x, int n) {
+    if (subtree_.planned() && n == view_.n) {
+      subtree_.solve(view_, b, x);
+      return true;
+    }
     return std::visit([&](auto &f) { return f->solveInto(b, x, n); }, f_);
   }
   int status() const {
@@ -93,7 +102,29 @@ class DirectFactor {
   }
 
  private:
+  // A simplicial LDL^T factor is solved on two workers (subtree_solve.hpp); the plan depends only
+  // on L's pattern, so it is made again only when CHOLMOD has moved L's arrays.
+  void planSubtreeSolve() {
+    const auto *simplicial = parallel_solve_ ? std::get_if<std::unique_ptr<SimplicialFactor>>(&f_) : nullptr;
+    const cholmod_factor *L = simplicial ? (*simplicial)->factor() : nullptr;
+    if (!L || L->is_super || L->is_ll || L->itype != CHOLMOD_INT || L->xtype != CHOLMOD_REAL) {
+      view_ = {};
+      return;
+    }
+    const LdlFactorView v{static_cast<int>(L->n), static_cast<const int *>(L->Perm), static_cast<const int *>(L->p),
+                          static_cast<const int *>(L->i), static_cast<const int *>(L->nz),
+                          static_cast<const double *>(L->x)};
+    if (v.n == view_.n && v.perm == view_.perm && v.p == view_.p && v.i == view_.i && v.nz == view_.nz &&
+        v.x == view_.x)
+      return;
+    view_ = v;
+    subtree_.plan(view_);
+  }
+
   std::variant<std::unique_ptr<SimplicialFactor>, std::unique_ptr<SupernodalFactor>> f_;
+  bool parallel_solve_;
+  SubtreeLdlSolve subtree_;
+  LdlFactorView view_;
 };
 
 // Eigen preconditioner concept around a DirectFactor owned by CgLaggedSolver: compute/factorize are
@@ -158,7 +189,7 @@ PressureSolveStatus failed(std::string msg, int iterations = 0, double residual 
 struct CholmodSolver {
   DirectFactor factor;
   Vec x_tmp, r;
-  explicit CholmodSolver(const GasSettings &s) : factor(s.supernodal) {}
+  explicit CholmodSolver(const GasSettings &s) : factor(s.supernodal, s.parallel_solve) {}
   static constexpr PressureSystem system = PressureSystem::Symmetric;
   bool analyze(const PressureMatrix &A) {
     x_tmp.resize(A.rows());
@@ -256,7 +287,7 @@ struct CgLaggedSolver {
   long solves = 0;
   std::vector<double> factor_values;  // A's values at the last refresh, for checkpoints
   explicit CgLaggedSolver(const GasSettings &s)
-      : factor(s.supernodal), lag(std::max(1, s.lag)), refresh_iterations(std::max(0, s.refresh_iterations)) {
+      : factor(s.supernodal, s.parallel_solve), lag(std::max(1, s.lag)), refresh_iterations(std::max(0, s.refresh_iterations)) {
     cg.setTolerance(s.tolerance);
     cg.setMaxIterations(s.max_iterations);
   }

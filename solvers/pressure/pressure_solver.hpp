@@ -8,6 +8,8 @@
 //   umfpack    UMFPACK LU of the non-symmetric system (implicit upwind advection), symbolic once;
 //   cg         Eigen's conjugate gradient (Jacobi preconditioner) warm-started from p^n;
 //   cg-lagged  the same CG preconditioned by a CHOLMOD factorisation refreshed every gas.lag steps.
+// With the simplicial factor, cholmod's and cg-lagged's triangular solves run on two workers
+// (subtree_solve.hpp, gas.parallel_solve).
 // The concrete solver is a std::variant inside the pimpl: one dispatch per solve, nothing per entry.
 // Only engine/gas/*.cpp and the tests include this header; GasPhase's public header never sees Eigen.
 #include <Eigen/SparseCore>

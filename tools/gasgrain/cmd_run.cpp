@@ -246,7 +246,7 @@ void addRunCommand(CLI::App &app) {
                   "Continue the run in DIR from its checkpoint (DIR/checkpoints/checkpoint.bin), bit-identically to "
                   "a run that was never stopped; series.csv is continued from the checkpoint's row. A corrupt or "
                   "truncated checkpoint, or a scene.toml that no longer matches it, is refused (exit 2); only "
-                  "gas.lag, gas.refresh_iterations, contacts.relaxation, contacts.adaptive_relaxation, contacts.active_set and, from one "
+                  "gas.lag, gas.refresh_iterations, gas.parallel_solve, contacts.relaxation, contacts.adaptive_relaxation, contacts.active_set and, from one "
                   "Gauss-Seidel solver to another (sequential, coloured, banded, strip), contacts.solver, "
                   "contacts.bands and contacts.max_colours may be edited there (solver knobs: the state then "
                   "differs within the solver tolerances, and the resume says so)")
