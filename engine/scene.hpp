@@ -123,7 +123,7 @@ struct GasSettings {
   DiameterBasis diameter_basis = DiameterBasis::Mean;
   VelocityAverage velocity_average = VelocityAverage::Mass;
   // cg-lagged: CG to `tolerance` on a CHOLMOD factor refreshed every `lag` steps; on the paper's
-  // 160 x 194 grid 4.9 ms per step against 30 ms for refactorising every step (bench/README.md).
+  // 160 x 194 grid 4.8 ms per step, 0.116x refactorising every step (bench/README.md).
   PressureSolverKind solver = PressureSolverKind::CgLagged;
   bool supernodal = false;        // cholmod: supernodal instead of simplicial factorisation
   // cholmod, cg-lagged with the simplicial factor: the triangular solves on two workers, the two
