@@ -9,14 +9,15 @@
 # back to TBB's pool); with TBB_USE_PROFILING_TOOLS = 0 those calls are empty. This file builds a
 # private copy of the headers in which they call __tsan_release / __tsan_acquire instead, and adds
 # the acquires TBB does not mark: at the start of a spawned task's execute() (start_for, start_reduce,
-# start_deterministic_reduce: the algorithms gasgrain uses), when a task's memory is taken from the
-# pool, and an instrumented read of a wait_context's count after the wait. Nothing is suppressed;
+# start_deterministic_reduce, parallel_invoke's function_invoker: the algorithms gasgrain uses), when
+# a task's memory is taken from the pool, and an instrumented read of a wait_context's count after
+# the wait. Nothing is suppressed;
 # tests/tsan/tsan_canary.cpp checks both that a race inside a parallel_for is still reported and that
 # a race-free one is not (tools/test-all runs it).
 # Every patch must apply exactly, or configuring fails: a different TBB needs this file revisited.
 find_path(GASGRAIN_TBB_INCLUDE oneapi/tbb/parallel_for.h REQUIRED)
 set(gg_tbb_tsan ${CMAKE_BINARY_DIR}/tbb-tsan)
-set(gg_tbb_patched profiling.h parallel_for.h parallel_reduce.h detail/_task.h detail/_small_object_pool.h)
+set(gg_tbb_patched profiling.h parallel_for.h parallel_reduce.h parallel_invoke.h detail/_task.h detail/_small_object_pool.h)
 # The unpatched headers are copied as they are (timestamps kept); the patched ones are written only when
 # their text changes, so that reconfiguring does not rebuild everything.
 file(MAKE_DIRECTORY ${gg_tbb_tsan}/oneapi)
@@ -82,6 +83,9 @@ gg_tbb_patch(parallel_reduce.h
 gg_tbb_patch(parallel_reduce.h
   "task* start_deterministic_reduce<Range,Body,Partitioner>::execute(execution_data& ed) {"
   "task* start_deterministic_reduce<Range,Body,Partitioner>::execute(execution_data& ed) {\n    ${gg_acq}")
+gg_tbb_patch(parallel_invoke.h
+  "    task* execute(execution_data& ed) override {\n        my_function();"
+  "    task* execute(execution_data& ed) override {\n        ${gg_acq}\n        my_function();")
 set(gg_alloc "\n        call_itt_task_notify(acquired, allocated_object);  // gasgrain TSan build: memory reused from the pool")
 gg_tbb_patch(detail/_small_object_pool.h
   "void* allocated_object = r1::allocate(m_pool, sizeof(Type), ed);"

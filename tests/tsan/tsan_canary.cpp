@@ -1,14 +1,16 @@
-// Checks the ThreadSanitizer build's view of TBB (cmake/TsanTbb.cmake), with the same parallel_for
-// and parallel_reduce patterns the engine uses:
+// Checks the ThreadSanitizer build's view of TBB (cmake/TsanTbb.cmake), with the same parallel_for,
+// parallel_reduce and parallel_invoke patterns the engine uses:
 //   tsan_canary clean  data written by the main thread before each loop, read and written by the
 //                      tasks (disjoint elements), read again by the main thread after the loop, many
 //                      times over: must give no report (TBB's synchronisation is visible to TSan)
 //   tsan_canary race   the same plus one unsynchronised counter bumped by every task: must be reported
 //                      (the annotations hide nothing inside a task)
+//   tsan_canary race-invoke  the counter bumped only by the two functions of a parallel_invoke
 // Run with 2 or more TBB workers (the argument after the mode; default 2).
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_reduce.h>
 
 #include <cstdio>
@@ -18,8 +20,8 @@
 
 int main(int argc, char **argv) {
   const std::string mode = argc > 1 ? argv[1] : "";
-  if (mode != "clean" && mode != "race") {
-    std::fprintf(stderr, "usage: tsan_canary clean|race [workers]\n");
+  if (mode != "clean" && mode != "race" && mode != "race-invoke") {
+    std::fprintf(stderr, "usage: tsan_canary clean|race|race-invoke [workers]\n");
     return 2;
   }
   const int workers = argc > 2 ? std::atoi(argv[2]) : 2;
@@ -42,6 +44,12 @@ int main(int argc, char **argv) {
                                     for (std::size_t i = r.begin(); i != r.end(); ++i) s += a[i];
                                     return s;
                                   }, [](double x, double y) { return x + y; });
+    // Two halves at once (the pressure factor's subtree solves), then the main thread reads both.
+    auto half = [&](std::size_t lo, std::size_t hi) {
+      for (std::size_t i = lo; i < hi; ++i) b[i] = a[i] - b[i];
+      if (mode == "race-invoke") ++unsynchronised;
+    };
+    tbb::parallel_invoke([&] { half(0, n / 2); }, [&] { half(n / 2, n); });
     for (std::size_t i = 0; i < n; i += 997) total += a[i] + b[i];  // main thread, after
   }
   std::printf("tsan_canary %s: %d workers, total %.17g, counter %ld\n", mode.c_str(), workers, total, unsynchronised);
