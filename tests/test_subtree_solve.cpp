@@ -64,11 +64,7 @@ class Factor : public Eigen::CholmodSimplicialLDLT<SpMat, Eigen::Lower> {
     }
     compute(A);
   }
-  LdlFactorView view() const {
-    const cholmod_factor *L = m_cholmodFactor;
-    return {static_cast<int>(L->n), static_cast<const int *>(L->Perm), static_cast<const int *>(L->p),
-            static_cast<const int *>(L->i), static_cast<const int *>(L->nz), static_cast<const double *>(L->x)};
-  }
+  LdlFactorView view() const { return ldlFactorView(*m_cholmodFactor); }
 };
 
 TEST(SubtreeSolve, MatchesCholmodAndGivesTheSameBitsOnOneWorker) {

@@ -111,12 +111,8 @@ class DirectFactor {
       view_ = {};
       return;
     }
-    const LdlFactorView v{static_cast<int>(L->n), static_cast<const int *>(L->Perm), static_cast<const int *>(L->p),
-                          static_cast<const int *>(L->i), static_cast<const int *>(L->nz),
-                          static_cast<const double *>(L->x)};
-    if (v.n == view_.n && v.perm == view_.perm && v.p == view_.p && v.i == view_.i && v.nz == view_.nz &&
-        v.x == view_.x)
-      return;
+    const LdlFactorView v = ldlFactorView(*L);
+    if (v == view_) return;
     view_ = v;
     subtree_.plan(view_);
   }

@@ -11,7 +11,7 @@ namespace {
 // Below this share of the subtree work on the lighter worker, or above this share of all of L in
 // the serial top part, two workers would gain too little over CHOLMOD's own solve.
 constexpr double kMinLighterShare = 0.35;
-constexpr double kMaxChainShare = 0.25;
+constexpr double kMaxTopShare = 0.25;
 }  // namespace
 
 bool SubtreeLdlSolve::plan(const LdlFactorView &L) {
@@ -62,7 +62,7 @@ bool SubtreeLdlSolve::plan(const LdlFactorView &L) {
     if (std::min(work_[0], work_[1]) >= kMinLighterShare * static_cast<double>(work_[0] + work_[1])) break;
     const int r = frontier.front();
     top_work_ += L.nz[r];
-    if (top_work_ > kMaxChainShare * static_cast<double>(total) || first_child[r] == first_child[r + 1])
+    if (top_work_ > kMaxTopShare * static_cast<double>(total) || first_child[r] == first_child[r + 1])
       return false;
     in_top[r] = 1;
     frontier.erase(frontier.begin());

@@ -22,7 +22,16 @@ struct LdlFactorView {
   int n = 0;
   const int *perm = nullptr, *p = nullptr, *i = nullptr, *nz = nullptr;
   const double *x = nullptr;
+  bool operator==(const LdlFactorView &) const = default;
 };
+
+// The view of a CHOLMOD cholmod_factor (simplicial LDL^T, int indices, real; the caller checks);
+// a template so that this header needs no CHOLMOD include.
+template <class CholmodFactorStruct>
+LdlFactorView ldlFactorView(const CholmodFactorStruct &L) {
+  return {static_cast<int>(L.n), static_cast<const int *>(L.Perm), static_cast<const int *>(L.p),
+          static_cast<const int *>(L.i), static_cast<const int *>(L.nz), static_cast<const double *>(L.x)};
+}
 
 class SubtreeLdlSolve {
  public:
