@@ -14,14 +14,19 @@
 // copies shifted up by the packing's column top so it rests on the lower one; then the scene places
 // the tiled grains as it places a stored packing (flip about the cell centre).
 //
-// State: per size, once per process, the World is built and run from t = 0 for
+// State: per size, the size's scene (without GASGRAIN_BENCH_SET) run from t = 0 for
 // GASGRAIN_BENCH_WARMUP_STEPS steps (default 1000 = 10 ms at h = 1e-5 s; minutes at 160k and 640k),
-// and that state is saved in the fixture. Each benchmark run restores it (grains, t, step, warm start,
-// pressure and the gas phase's restart state, as a checkpoint does: bit-identical), runs kUntimedSteps
-// untimed steps, then times a fixed number of single steps (SizeSpec::steps, the benchmark's
-// iterations), the same steps at 1 and 2 workers. Counters: per-stage ms per step from
-// World::profile (detect_ms, colour_ms, contact_solve_ms, smooth_ms, pressure_ms, ...), sweeps per
-// step, pressure iterations, rows, ns_per_grain (step time / grains) and the simulated time t_ms.
+// stored as a checkpoint in the packing cache (bench-state-<size>-<key>.ckpt, keyed by the scene,
+// packing and warm-up; GASGRAIN_BENCH_FRESH_STATE=1 makes it anew) and read back by later processes
+// and builds, so that every build and every GASGRAIN_BENCH_SET configuration is timed from the very
+// same state (its own state only when the overrides change the grid). Each benchmark run restores
+// it (grains, t, step, warm start, pressure and the gas phase's restart state, as a resume does:
+// bit-identical, the state hash checked), runs kUntimedSteps untimed steps, then times a fixed
+// number of single steps (SizeSpec::steps, the benchmark's iterations), the same steps at 1 and 2
+// workers. Counters: per-stage ms per step from World::profile (detect_ms, colour_ms,
+// contact_solve_ms, smooth_ms, pressure_ms, ...), sweeps per step, pressure iterations, rows,
+// ns_per_grain (step time / grains), the simulated time t_ms and state_id (the low 32 bits of the
+// state's hash: equal ids, equal states).
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 
@@ -35,6 +40,8 @@
 #include <vector>
 
 #include "bench/bench_common.hpp"
+#include "engine/io/atomic_file.hpp"
+#include "engine/io/checkpoint.hpp"
 #include "engine/setup.hpp"
 
 namespace {
@@ -77,65 +84,123 @@ namespace {
 
 struct StepFixture {
   World world;
-  // The warmed-up state, restored before each benchmark run.
-  Grains grains;
-  double t = 0;
-  int64_t step = 0;
-  WarmStart warm;
-  std::vector<double> pressure;
-  GasRestartState gas;  // besides p: what a checkpoint keeps (cg-lagged's cadence, d in kappa, ...)
+  Checkpoint state;  // the warmed-up state, restored before each benchmark run
   int warmup_steps = 0;
-  double warmup_seconds = 0;  // wall (s)
 
-  void save() {
-    grains = world.grains;
-    t = world.t;
-    step = world.step;
-    warm = world.contacts.warm;
-    pressure.assign(world.gas->pressure().begin(), world.gas->pressure().end());
-    gas = world.gas->restartState();
-  }
+  // The state into the World (as restoreWorld does, into a World of a scene that may differ from
+  // the state's in its solver settings); throws unless the state hash comes out as stored.
   void restore() {
-    world.grains = grains;
-    world.t = t;
-    world.step = step;
-    world.contacts.warm = warm;
-    std::copy(pressure.begin(), pressure.end(), world.gas->pressureMutable().begin());
-    world.gas->restore(gas, world.grains);
+    world.grains = state.grains;
+    world.t = state.t;
+    world.step = state.step;
+    world.rained = static_cast<std::size_t>(state.rained);
+    world.d_max = state.d_max;
+    world.d_mean = state.d_mean;
+    world.contacts.warm = state.warm;
+    world.contacts.relax = state.relax;
+    if (world.gas) {
+      std::copy(state.pressure.begin(), state.pressure.end(), world.gas->pressureMutable().begin());
+      world.gas->restore(state.gas, world.grains);
+    }
+    if (stateHash(world) != state.state_hash)
+      throw std::runtime_error(fmt::format("restored state hash {:#018x} is not the stored {:#018x}", stateHash(world),
+                                           state.state_hash));
   }
 };
 
-std::unique_ptr<StepFixture> makeStepFixture(const SizeSpec &spec) {
+// The grains a size starts from: the stored packing, tiled, placed as the scene places a packing.
+Grains startGrains(const SizeSpec &spec, const Scene &scene) {
   const Packing &pk = bench::storedPacking(spec.packing);
-  std::vector<std::string> overrides = spec.overrides;
-  for (const std::string &o : bench::benchOverrides()) overrides.push_back(o);
-  const Scene scene = loadScene(spec.scene, overrides);
   Grains g = spec.tiles > 1 ? bench::tilePacking(pk, spec.tiles).grains : pk.grains;
   placePacking(g, scene);
-  auto f = std::make_unique<StepFixture>();
-  f->world = makeWorld(scene, std::move(g));
-  World &w = f->world;
-  f->warmup_steps = std::stoi(bench::envOr("GASGRAIN_BENCH_WARMUP_STEPS", "1000"));
+  return g;
+}
+
+// Runs `scene` from its start grains for `steps` steps at 2 workers; returns the state as checkpoint bytes.
+std::string warmUp(const SizeSpec &spec, const Scene &scene, int steps) {
+  World w = makeWorld(scene, startGrains(spec, scene));
   std::cerr << fmt::format("gasgrain_bench: BM_Step/{}: {} grains in {} x {} mm, grid {} across; warming up {} steps "
-                           "at 2 workers (once per process)\n",
+                           "at 2 workers\n",
                            spec.name, w.grains.size(), 1e3 * scene.cell.width, 1e3 * scene.cell.height,
-                           scene.gas.nodes_across, f->warmup_steps);
+                           scene.gas.nodes_across, steps);
   Workers workers(2);
   const auto t0 = std::chrono::steady_clock::now();
   auto last = t0;
-  for (int k = 0; k < f->warmup_steps; ++k) {
+  for (int k = 0; k < steps; ++k) {
     step(w);
     const auto now = std::chrono::steady_clock::now();
-    if (std::chrono::duration<double>(now - last).count() > 15.0 || k + 1 == f->warmup_steps) {
+    if (std::chrono::duration<double>(now - last).count() > 15.0 || k + 1 == steps) {
       last = now;
       const double el = std::chrono::duration<double>(now - t0).count();
       std::cerr << fmt::format("gasgrain_bench:   {} step {}/{} t = {:.2f} ms, {:.0f} ms/step, {} sweeps, ETA {:.0f} s\n",
-                               spec.name, k + 1, f->warmup_steps, 1e3 * w.t, 1e3 * el / (k + 1), w.profile.sweeps,
-                               el / (k + 1) * (f->warmup_steps - k - 1));
+                               spec.name, k + 1, steps, 1e3 * w.t, 1e3 * el / (k + 1), w.profile.sweeps,
+                               el / (k + 1) * (steps - k - 1));
     }
   }
-  f->warmup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  f->save();
+  return encodeCheckpoint(w, DriverState{}, 0);
+}
+
+// The warmed-up state of `scene`, from the packing cache when an earlier process made it, else
+// warmed up and stored there (GASGRAIN_BENCH_FRESH_STATE=1: warmed up anew, replacing the file).
+// The file is keyed by everything the state depends on (the resolved scene, the packing, the warm-up
+// length, the checkpoint format), not by the build: two builds time the very same state, so a
+// change that alters round-off no longer changes the state it is timed on (1000 warm-up steps
+// turned a 1e-13 change of the pressure into 90.6 against 105.6 sweeps per step, bench/README.md).
+Checkpoint stepState(const SizeSpec &spec, const Scene &scene, int steps) {
+  const Packing &pk = bench::storedPacking(spec.packing);
+  const std::string_view xs(reinterpret_cast<const char *>(pk.grains.x.data()), pk.grains.x.size() * sizeof(Vec2));
+  const std::string key = fmt::format("{}|{}|{}|{}|{:x}|{}", sceneToToml(scene), spec.packing, spec.tiles, steps,
+                                      fnv1a64(xs), kCheckpointFormatVersion);
+  const std::filesystem::path file =
+      packingCacheDir() / fmt::format("bench-state-{}-{:016x}.ckpt", spec.name, fnv1a64(key));
+  if (bench::envOr("GASGRAIN_BENCH_FRESH_STATE", "0") != "1" && std::filesystem::exists(file)) {
+    try {
+      Checkpoint c = readCheckpoint(file);
+      std::cerr << fmt::format("gasgrain_bench: BM_Step/{}: state at t = {:.2f} ms (step {}) from {}\n", spec.name,
+                               1e3 * c.t, c.step, file.string());
+      return c;
+    } catch (const CheckpointError &e) {
+      std::cerr << fmt::format("gasgrain_bench: BM_Step/{}: {}; warming up anew\n", spec.name, e.what());
+    }
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string bytes = warmUp(spec, scene, steps);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::filesystem::create_directories(file.parent_path());
+  writeTextAtomically(file, bytes);
+  std::cerr << fmt::format("gasgrain_bench: BM_Step/{}: warmed up in {:.0f} s; state stored in {}\n", spec.name,
+                           seconds, file.string());
+  return decodeCheckpoint(bytes, file.string());  // the bytes a later process reads: the same state either way
+}
+
+// Whether the state `c` fits a World `w` of the benchmark's scene: the same gas grid, or gas off in both.
+bool fits(const World &w, const Checkpoint &c) {
+  if ((w.gas != nullptr) != c.has_gas) return false;
+  return !w.gas || (w.gas->grid().nx == c.gas_nx && w.gas->grid().ny == c.gas_ny);
+}
+
+std::unique_ptr<StepFixture> makeStepFixture(const SizeSpec &spec) {
+  std::vector<std::string> overrides = spec.overrides;
+  const Scene base = loadScene(spec.scene, overrides);
+  for (const std::string &o : bench::benchOverrides()) overrides.push_back(o);
+  const Scene scene = loadScene(spec.scene, overrides);
+  auto f = std::make_unique<StepFixture>();
+  f->warmup_steps = std::stoi(bench::envOr("GASGRAIN_BENCH_WARMUP_STEPS", "1000"));
+  // The state of the size's own scene, whatever GASGRAIN_BENCH_SET says, so that configurations are
+  // timed on the same state; one of its own only when the state does not fit the overridden scene.
+  f->state = stepState(spec, base, f->warmup_steps);
+  f->world = makeWorld(scene, Grains{});
+  if (!fits(f->world, f->state)) {
+    std::cerr << fmt::format("gasgrain_bench: BM_Step/{}: the state of the scene without GASGRAIN_BENCH_SET does not "
+                             "fit the scene with it; using a state of its own\n",
+                             spec.name);
+    f->state = stepState(spec, scene, f->warmup_steps);
+  } else if (scene.gas.solver != base.gas.solver) {
+    // Another pressure solver than the state's starts afresh from the state's pressure: the restart
+    // fields (cg-lagged's cadence and preconditioner values) are the other solver's.
+    f->state.gas.solver_solves = 0;
+    f->state.gas.factor_values.clear();
+  }
   return f;
 }
 
@@ -159,7 +224,12 @@ void BM_Step(benchmark::State &state, const SizeSpec *spec, int workers) {
   if (!f) { state.SkipWithError(err.c_str()); return; }
   Workers wk(workers);
   World &w = f->world;
-  f->restore();
+  try {
+    f->restore();
+  } catch (const std::exception &e) {
+    state.SkipWithError(fmt::format("BM_Step/{}: {}", spec->name, e.what()).c_str());
+    return;
+  }
   for (int k = 0; k < kUntimedSteps; ++k) step(w);
   const double t_start = w.t;
   std::array<double, static_cast<int>(Stage::Count)> stage{};
@@ -191,6 +261,9 @@ void BM_Step(benchmark::State &state, const SizeSpec *spec, int workers) {
   state.counters["ns_per_grain"] = 1e9 * sw.total / (n * static_cast<double>(w.grains.size()));
   state.counters["t_ms"] = 1e3 * t_start;
   state.counters["warmup_steps"] = f->warmup_steps;
+  // Low 32 bits of the timed state's hash (exact in a double): results with the same state_id were
+  // timed from the very same state.
+  state.counters["state_id"] = static_cast<double>(f->state.state_hash & 0xffffffffu);
 }
 
 const bool registered = [] {
