@@ -192,6 +192,11 @@ TEST(AnalysisRun, CommandLine) {
   EXPECT_EQ(rc, 0) << readText(dir / "log");
   EXPECT_TRUE(fs::exists(dir / "cli" / "summary.json"));
   EXPECT_TRUE(fs::exists(dir / "cli" / "growth_rates.csv"));
+  // The main numbers on stdout, with units: the synthetic run breaks through at 0.1 s.
+  const std::string log = readText(dir / "log");
+  EXPECT_NE(log.find("breakthrough: t = 0.1000 s at x = "), std::string::npos) << log;
+  EXPECT_NE(log.find("<k> plateau: "), std::string::npos) << log;
+  EXPECT_NE(log.find(" cm^-1"), std::string::npos) << log;
   const int bad = std::system(fmt::format("'{}' analyze '{}' >/dev/null 2>&1", GASGRAIN_CLI,
                                           (dir / "no_such_dir").string()).c_str());
   EXPECT_EQ(WEXITSTATUS(bad), 2);

@@ -592,6 +592,22 @@ AnalyzeResult analyzeRun(const AnalyzeOptions &opt) {
         "    \"p_bottom_end_kPa\": {}, \"mean_vy_min_mm_s\": {}, \"t_mean_vy_min_s\": {}, \"mean_vy_end_mm_s\": {}}},\n",
         jnum(opt.early_end), jstr(early_source), jnum(pb_max * kKpa), jnum(t_pb_max), jnum(last.p_bottom * kKpa),
         jnum(vy_min * kMm), jnum(t_vy_min), jnum(last.mean_vy * kMm));
+    const auto fixed = [](double x, int digits) { return std::isfinite(x) ? fmt::format("{:.{}f}", x, digits) : "n/a"; };
+    res.headline = {
+        std::isfinite(t_break)
+            ? fmt::format("breakthrough: t = {} s at x = {} mm", fixed(t_break, 4),
+                          bt_col.column >= 0 ? fixed(grid.x[std::size_t(bt_col.column)] * kMm, 1) : "n/a")
+            : std::string(bt_defined ? "breakthrough: not reached" : "breakthrough: undefined (not a flipped column)"),
+        fmt::format("<k> plateau: {} +- {} cm^-1 over {} ... {} s ({} snapshots)", fixed(plateau.mean, 3),
+                    fixed(plateau.stddev, 3), fixed(pl0, 4), fixed(pl1, 4), plateau.count),
+        fmt::format("largest growth rate, bulk: {} +- {} 1/s at k = {} cm^-1; interface: {} +- {} 1/s at k = {} cm^-1 "
+                    "(fit {} ... {} s)",
+                    fixed(max_bulk.mean, 1), fixed(max_bulk.stddev, 1), fixed(max_bulk.k_centre, 2), fixed(max_if.mean, 1),
+                    fixed(max_if.stddev, 1), fixed(max_if.k_centre, 2), fixed(opt.window_t0, 3), fixed(opt.window_t1, 3)),
+        fmt::format("early (to {} s): P(0) - P0 at most {} Pa at t = {} s; mean_vy at least {} mm/s at t = {} s",
+                    fixed(opt.early_end, 3), fixed(pb_max, 1), fixed(t_pb_max, 4), fixed(vy_min * kMm, 2),
+                    fixed(t_vy_min, 4)),
+    };
     j += "  \"files\": [";
     for (std::size_t i = 0; i < files.size(); ++i) j += (i ? ", " : "") + jstr(files[i]);
     j += ", \"summary.json\"]\n}\n";

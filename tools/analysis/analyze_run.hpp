@@ -39,6 +39,7 @@ struct AnalyzeResult {
   int snapshots = 0;
   double breakthrough_t = 0;       // (s), NaN when not reached
   double mean_k_plateau = 0;       // (cm^-1)
+  std::vector<std::string> headline;  // the summary's main numbers, one line each, with units
 };
 
 // Throws std::invalid_argument for bad options or a directory without snapshots, std::runtime_error for

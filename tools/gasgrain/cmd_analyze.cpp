@@ -110,6 +110,7 @@ void addAnalyzeCommand(CLI::App &app) {
     }
     std::cout << fmt::format("analysis of {} snapshots in {}\n", res.snapshots, res.out_dir.string());
     for (const auto &f : res.files) std::cout << "  " << f << '\n';
+    for (const auto &line : res.headline) std::cout << line << '\n';
     if (args->plots) {
       if (runPlots(res.out_dir) != 0) throw CLI::RuntimeError(1);
     }
