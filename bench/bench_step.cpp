@@ -87,25 +87,7 @@ struct StepFixture {
   Checkpoint state;  // the warmed-up state, restored before each benchmark run
   int warmup_steps = 0;
 
-  // The state into the World (as restoreWorld does, into a World of a scene that may differ from
-  // the state's in its solver settings); throws unless the state hash comes out as stored.
-  void restore() {
-    world.grains = state.grains;
-    world.t = state.t;
-    world.step = state.step;
-    world.rained = static_cast<std::size_t>(state.rained);
-    world.d_max = state.d_max;
-    world.d_mean = state.d_mean;
-    world.contacts.warm = state.warm;
-    world.contacts.relax = state.relax;
-    if (world.gas) {
-      std::copy(state.pressure.begin(), state.pressure.end(), world.gas->pressureMutable().begin());
-      world.gas->restore(state.gas, world.grains);
-    }
-    if (stateHash(world) != state.state_hash)
-      throw std::runtime_error(fmt::format("restored state hash {:#018x} is not the stored {:#018x}", stateHash(world),
-                                           state.state_hash));
-  }
+  void restore() { restoreState(world, state); }  // throws unless the state hash comes out as stored
 };
 
 // The grains a size starts from: the stored packing, tiled, placed as the scene places a packing.

@@ -464,11 +464,7 @@ std::string resumeNote(const Scene &scene, const Checkpoint &c) {
                                "bit-identical)";
 }
 
-World restoreWorld(const Scene &scene, const Checkpoint &c) {
-  checkSceneMatches(scene, c);
-  // An empty World of the scene (pipeline, solvers, grid), then the stored state in place of the
-  // scene's initial grains: they would be generated (or a packing read) only to be replaced.
-  World w = makeWorld(scene, Grains{});
+void restoreState(World &w, const Checkpoint &c) {
   if ((w.gas != nullptr) != c.has_gas) throw CheckpointError("the checkpoint's gas state does not fit the scene");
   w.grains = c.grains;
   w.t = c.t;
@@ -495,6 +491,14 @@ World restoreWorld(const Scene &scene, const Checkpoint &c) {
   if (h != c.state_hash)
     throw CheckpointError(fmt::format("the restored state hash {:#018x} is not the checkpoint's {:#018x}", h,
                                       c.state_hash));
+}
+
+World restoreWorld(const Scene &scene, const Checkpoint &c) {
+  checkSceneMatches(scene, c);
+  // An empty World of the scene (pipeline, solvers, grid), then the stored state in place of the
+  // scene's initial grains: they would be generated (or a packing read) only to be replaced.
+  World w = makeWorld(scene, Grains{});
+  restoreState(w, c);
   return w;
 }
 

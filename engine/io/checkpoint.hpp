@@ -97,6 +97,11 @@ std::string resumeNote(const Scene &scene, const Checkpoint &c);
 // gas state and counters restored, then the state hash checked against the stored one. The grains
 // are taken as stored, without the input checks of fresh grains (a mid-run state may overlap).
 World restoreWorld(const Scene &scene, const Checkpoint &c);
+// The state of `c` into `w`, a World already made (restoreWorld's second half, without the scene
+// check, so that benchmarks can time one stored state under other solver settings): grains, t, step,
+// counters, warm start, relaxation controller, pressure and gas restart state; then the state hash
+// checked. Throws CheckpointError when the gas grid or gas on/off differ, or the hash does not match.
+void restoreState(World &w, const Checkpoint &c);
 // Throws CheckpointError unless the run directory's series.csv still holds the checkpoint's rows:
 // at least series_bytes long, with a complete row ending at series_bytes.
 void checkRunOutputs(const std::filesystem::path &run_dir, const Checkpoint &c);
