@@ -216,6 +216,51 @@ TEST(Checkpoint, WarmStartAndLaggedPreconditionerAreNeeded) {
   EXPECT_NE(stateHash(refactored), stateHash(full));
 }
 
+// restoreState puts a checkpoint into a World made under other solver settings (what BM_Step does
+// to time one stored state with each solver): the state hash comes out as stored. What does not fit
+// is refused: another grid, gas on in one and off in the other, another pressure solver's restart
+// fields (until they are cleared).
+TEST(Checkpoint, StateGoesIntoAWorldOfOtherSolverSettings) {
+  const Scene s = withGasSolver(PressureSolverKind::CgLagged);
+  World w = freshWorld(s);
+  steps(w, 130);  // inside a lag period: the restart fields hold a factor
+  const Checkpoint c = decodeCheckpoint(checkpointBytes(w), "memory");
+
+  Scene sequential = s;
+  sequential.contacts.solver = ContactSolverKind::Sequential;
+  World seq = makeWorld(sequential, Grains{});
+  restoreState(seq, c);
+  EXPECT_EQ(stateHash(seq), c.state_hash);
+  // It steps on like the run it came from, to within the solvers' tolerance: positions within
+  // 1e-6 of a diameter after 5 steps (contact impulses agree to ~1e-4 relative; h |dv| is far less).
+  steps(seq, 5);
+  steps(w, 5);
+  ASSERT_EQ(seq.step, w.step);
+  double dx = 0;
+  for (std::size_t i = 0; i < w.grains.size(); ++i) dx = std::max(dx, norm(seq.grains.x[i] - w.grains.x[i]));
+  EXPECT_LT(dx, 1e-6 * w.d_max);
+
+  Scene cholmod = s;
+  cholmod.gas.solver = PressureSolverKind::Cholmod;
+  World direct = makeWorld(cholmod, Grains{});
+  EXPECT_THROW(restoreState(direct, c), CheckpointError);
+  Checkpoint cleared = c;
+  cleared.gas.solver_solves = 0;
+  cleared.gas.factor_values.clear();
+  World direct2 = makeWorld(cholmod, Grains{});
+  restoreState(direct2, cleared);
+  EXPECT_EQ(stateHash(direct2), c.state_hash);
+
+  Scene coarse = s;
+  coarse.gas.nodes_across = s.gas.nodes_across / 2;
+  World other_grid = makeWorld(coarse, Grains{});
+  EXPECT_THROW(restoreState(other_grid, c), CheckpointError);
+  Scene dry = s;
+  dry.gas.enabled = false;
+  World no_gas = makeWorld(dry, Grains{});
+  EXPECT_THROW(restoreState(no_gas, c), CheckpointError);
+}
+
 // Adaptive w: the controller's state (level, pending probe, probe sums) is part of the run's state.
 TEST(Checkpoint, RelaxationControllerStateIsNeeded) {
   const Scene s = adaptiveScene();
