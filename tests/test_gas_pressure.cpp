@@ -397,7 +397,9 @@ TEST(GasPressure, IterationTriggeredRefreshRenewsTheLaggedFactor) {
               total(on.iterations), limit, relDiff(on.p, off.p));
   EXPECT_GT(over_off, 0);  // the stale factor really slows CG down, so the refresh is exercised
   for (std::size_t n = 0; n + 1 < on.iterations.size(); ++n)
-    if (on.iterations[n] > limit) EXPECT_LE(on.iterations[n + 1], 2) << "solve " << n + 1;
+    if (on.iterations[n] > limit) {
+      EXPECT_LE(on.iterations[n + 1], 2) << "solve " << n + 1;
+    }
   EXPECT_LT(total(on.iterations), total(off.iterations));
   EXPECT_LT(relDiff(on.p, off.p), 1e-9);  // as for the guess orders above
 }

@@ -111,7 +111,9 @@ TEST(RelaxationControl, OnlyProbeStepsLeaveTheCurrentLevel) {
     }
     c.record(1.8, s, syntheticSweeps(w, 1.95, s, 0.2));
     EXPECT_LE(std::abs(c.level - level), 1);
-    if (c.moves == before) EXPECT_EQ(c.level, level);
+    if (c.moves == before) {
+      EXPECT_EQ(c.level, level);
+    }
   }
   EXPECT_GE(probes, 800 / RelaxationControl::kProbeEvery - 12);  // every 8th step, bar those right after a move
   EXPECT_GT(c.moves, 0);
