@@ -290,8 +290,9 @@ TEST(Contacts, BandColouringIsValid) {
         for (int32_t g : {rows[r].i, rows[r].j}) {
           if (g < 0) continue;
           band_grains[band].insert(g);
-          if (!is_overflow)
+          if (!is_overflow) {
             EXPECT_TRUE(seen.insert(g).second) << "band " << band << " colour " << k % col.band_slots << " shares grain " << g;
+          }
         }
       }
     }
@@ -303,7 +304,9 @@ TEST(Contacts, BandColouringIsValid) {
                 budget, rows.size(), band_grains[0].size(), band_grains[1].size(), band_grains[2].size(),
                 band_grains[3].size(), overflow);
     for (const auto &g : band_grains) EXPECT_GT(g.size(), 20u);
-    if (budget == 2) EXPECT_GT(overflow, 0u);
+    if (budget == 2) {
+      EXPECT_GT(overflow, 0u);
+    }
   }
 }
 
