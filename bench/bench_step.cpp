@@ -155,12 +155,6 @@ Checkpoint stepState(const SizeSpec &spec, const Scene &scene, int steps) {
   return decodeCheckpoint(bytes, file.string());  // the bytes a later process reads: the same state either way
 }
 
-// Whether the state `c` fits a World `w` of the benchmark's scene: the same gas grid, or gas off in both.
-bool fits(const World &w, const Checkpoint &c) {
-  if ((w.gas != nullptr) != c.has_gas) return false;
-  return !w.gas || (w.gas->grid().nx == c.gas_nx && w.gas->grid().ny == c.gas_ny);
-}
-
 std::unique_ptr<StepFixture> makeStepFixture(const SizeSpec &spec) {
   std::vector<std::string> overrides = spec.overrides;
   const Scene base = loadScene(spec.scene, overrides);
@@ -172,10 +166,10 @@ std::unique_ptr<StepFixture> makeStepFixture(const SizeSpec &spec) {
   // timed on the same state; one of its own only when the state does not fit the overridden scene.
   f->state = stepState(spec, base, f->warmup_steps);
   f->world = makeWorld(scene, Grains{});
-  if (!fits(f->world, f->state)) {
+  if (const std::string why = stateMismatch(f->world, f->state); !why.empty()) {
     std::cerr << fmt::format("gasgrain_bench: BM_Step/{}: the state of the scene without GASGRAIN_BENCH_SET does not "
-                             "fit the scene with it; using a state of its own\n",
-                             spec.name);
+                             "fit the scene with it ({}); using a state of its own\n",
+                             spec.name, why);
     f->state = stepState(spec, scene, f->warmup_steps);
   } else if (scene.gas.solver != base.gas.solver) {
     // Another pressure solver than the state's starts afresh from the state's pressure: the restart

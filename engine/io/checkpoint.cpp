@@ -464,8 +464,19 @@ std::string resumeNote(const Scene &scene, const Checkpoint &c) {
                                "bit-identical)";
 }
 
+std::string stateMismatch(const World &w, const Checkpoint &c) {
+  if ((w.gas != nullptr) != c.has_gas) return "the checkpoint's gas state does not fit the scene";
+  if (w.gas) {
+    const GasGrid &g = w.gas->grid();
+    if (g.nx != c.gas_nx || g.ny != c.gas_ny)
+      return fmt::format("the checkpoint's pressure grid is {} x {}, the scene's {} x {}", c.gas_nx, c.gas_ny, g.nx,
+                         g.ny);
+  }
+  return {};
+}
+
 void restoreState(World &w, const Checkpoint &c) {
-  if ((w.gas != nullptr) != c.has_gas) throw CheckpointError("the checkpoint's gas state does not fit the scene");
+  if (const std::string why = stateMismatch(w, c); !why.empty()) throw CheckpointError(why);
   w.grains = c.grains;
   w.t = c.t;
   w.step = c.step;
@@ -475,10 +486,6 @@ void restoreState(World &w, const Checkpoint &c) {
   w.contacts.warm = c.warm;
   w.contacts.relax = c.relax;
   if (w.gas) {
-    const GasGrid &g = w.gas->grid();
-    if (g.nx != c.gas_nx || g.ny != c.gas_ny)
-      throw CheckpointError(fmt::format("the checkpoint's pressure grid is {} x {}, the scene's {} x {}", c.gas_nx,
-                                        c.gas_ny, g.nx, g.ny));
     std::span<double> p = w.gas->pressureMutable();
     std::copy(c.pressure.begin(), c.pressure.end(), p.begin());
     try {

@@ -102,6 +102,9 @@ World restoreWorld(const Scene &scene, const Checkpoint &c);
 // counters, warm start, relaxation controller, pressure and gas restart state; then the state hash
 // checked. Throws CheckpointError when the gas grid or gas on/off differ, or the hash does not match.
 void restoreState(World &w, const Checkpoint &c);
+// Why the state of `c` does not fit `w` (gas on in one and off in the other, another pressure
+// grid), as restoreState would say it; empty when it fits.
+std::string stateMismatch(const World &w, const Checkpoint &c);
 // Throws CheckpointError unless the run directory's series.csv still holds the checkpoint's rows:
 // at least series_bytes long, with a complete row ending at series_bytes.
 void checkRunOutputs(const std::filesystem::path &run_dir, const Checkpoint &c);
