@@ -556,6 +556,7 @@ AnalyzeResult analyzeRun(const AnalyzeOptions &opt) {
     }
     const EarlyRow last = early.empty() ? EarlyRow{kNaN, kNaN, kNaN, kNaN} : early.back();
     const auto &bt_col = bt_index >= 0 ? red[std::size_t(bt_index)].cap : CapThickness{kNaN, -1};
+    const double bt_x_mm = bt_col.column >= 0 ? grid.x[std::size_t(bt_col.column)] * kMm : kNaN;
     std::string j = "{\n";
     j += fmt::format("  \"run_dir\": {},\n", jstr(fs::absolute(opt.run_dir).string()));
     j += fmt::format("  \"scene\": {},\n", jstr(scene.name));
@@ -572,7 +573,7 @@ AnalyzeResult analyzeRun(const AnalyzeOptions &opt) {
         jnum(plateau.mean), jnum(plateau.stddev), jnum(pl0), jnum(pl1), plateau.count, jstr(plateau_how));
     j += fmt::format(
         "  \"breakthrough\": {{\"t_s\": {}, \"column_x_mm\": {}, \"depth_mm\": {}, \"definition\": {}}},\n",
-        jnum(t_break), bt_col.column >= 0 ? jnum(grid.x[std::size_t(bt_col.column)] * kMm) : "null",
+        jnum(t_break), jnum(bt_x_mm),
         jnum(depth * kMm),
         jstr(bt_defined
                  ? fmt::format("first snapshot where the thinnest dense cap above the dilute region, min over "
@@ -595,8 +596,7 @@ AnalyzeResult analyzeRun(const AnalyzeOptions &opt) {
     const auto fixed = [](double x, int digits) { return std::isfinite(x) ? fmt::format("{:.{}f}", x, digits) : "n/a"; };
     res.headline = {
         std::isfinite(t_break)
-            ? fmt::format("breakthrough: t = {} s at x = {} mm", fixed(t_break, 4),
-                          bt_col.column >= 0 ? fixed(grid.x[std::size_t(bt_col.column)] * kMm, 1) : "n/a")
+            ? fmt::format("breakthrough: t = {} s at x = {} mm", fixed(t_break, 4), fixed(bt_x_mm, 1))
             : std::string(bt_defined ? "breakthrough: not reached" : "breakthrough: undefined (not a flipped column)"),
         fmt::format("<k> plateau: {} +- {} cm^-1 over {} ... {} s ({} snapshots)", fixed(plateau.mean, 3),
                     fixed(plateau.stddev, 3), fixed(pl0, 4), fixed(pl1, 4), plateau.count),
