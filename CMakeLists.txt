@@ -38,7 +38,11 @@ if(GASGRAIN_NATIVE)
   target_compile_options(gasgrain_warnings INTERFACE -march=native)
 endif()
 
+# The layers, bottom up (ARCHITECTURE.md; tools/check-layers checks the includes, a ctest test).
+add_subdirectory(core)
+add_subdirectory(solvers)
 add_subdirectory(engine)
+add_subdirectory(io)
 add_subdirectory(tools)
 if(GASGRAIN_BUILD_TESTS)
   enable_testing()

@@ -1,5 +1,5 @@
 find_package(benchmark REQUIRED)
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(gasgrain_bench ${bench_sources})
-target_link_libraries(gasgrain_bench PRIVATE gasgrain_engine benchmark::benchmark gasgrain_warnings)
+target_link_libraries(gasgrain_bench PRIVATE gasgrain_driver SuiteSparse::SuiteSparse fmt::fmt benchmark::benchmark gasgrain_warnings)
 target_compile_definitions(gasgrain_bench PRIVATE GASGRAIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

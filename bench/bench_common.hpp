@@ -20,9 +20,11 @@
 #include <string>
 #include <vector>
 
-#include "engine/io/atomic_file.hpp"
-#include "engine/io/packing_file.hpp"
-#include "engine/io/scene_file.hpp"
+#include "core/hash.hpp"
+#include "io/atomic_file.hpp"
+#include "io/packing_file.hpp"
+#include "tools/driver/initial_grains.hpp"
+#include "io/scene_file.hpp"
 #include "engine/world.hpp"
 
 namespace gg::bench {
@@ -65,7 +67,7 @@ inline const Packing &storedPacking(const std::string &name) {
                                          file.string(), name));
   Packing p = loadPacking(file);
   const std::string_view text = builtinSceneText(name);
-  if (!text.empty() && p.meta.scene_text_hash != fnv1a64(text))
+  if (!text.empty() && p.meta.scene_text_hash != fnv1a(text))
     std::cerr << fmt::format("gasgrain_bench: note: {} was made from an older text of scene '{}'; using it\n",
                              file.string(), name);
   std::cerr << fmt::format("gasgrain_bench: loaded {} ({} grains, {} contacts)\n", file.string(), p.grains.size(),

@@ -70,11 +70,11 @@ struct ContactFixture {
   double side = 0;                    // cell-list side (m)
   std::vector<ContactRow> rows;       // detection order, p = previous step's impulses
   std::vector<uint32_t> strip_begin;  // detection strips
-  Colouring bands;                    // strip solver's bands over `rows`
+  BandLayout bands;                   // strip solver's bands over `rows`
   std::vector<ContactRow> coloured;   // the rows in colour order
-  Colouring colouring;
+  ColourLayout colouring;
   std::vector<ContactRow> banded;     // the rows in (band, colour) order
-  Colouring band_colouring;
+  BandColourLayout band_colouring;
   std::vector<Vec2> v_free;           // v^n + h g: what the solver starts from
   ContactSolveParams solve;
 };
@@ -131,7 +131,7 @@ std::unique_ptr<ContactFixture> makeFixture() {
   std::cerr << fmt::format("gasgrain_bench: contact fixture on {}: {} grains, {} rows, {} colours + {} overflow rows, "
                            "{} bands\n",
                            f->packing, w.grains.size(), f->rows.size(), f->colouring.parallelColours(),
-                           f->colouring.overflowSize(), static_cast<int>(f->bands.begin.size()) - 2);
+                           f->colouring.overflowSize(), f->bands.bands());
   return f;
 }
 
@@ -202,7 +202,7 @@ void BM_Colour(benchmark::State &state) {
   if (!f) { state.SkipWithError(err.c_str()); return; }
   const World &w = f->world;
   std::vector<ContactRow> rows, scratch;
-  Colouring col;
+  ColourLayout col;
   Stopwatch sw;
   for (auto _ : state) {
     rows = f->rows;  // untimed: detection order
@@ -267,12 +267,12 @@ void BM_ContactSweep(benchmark::State &state, SolverKind kind, int workers, Swee
     state.counters["colours"] = f->colouring.parallelColours();
     state.counters["overflow_rows"] = f->colouring.overflowSize();
   }
-  if (kind == SolverKind::Strip) state.counters["bands"] = static_cast<double>(f->bands.begin.size()) - 2;
+  if (kind == SolverKind::Strip) state.counters["bands"] = f->bands.bands();
   if (kind == SolverKind::Banded) {
-    const Colouring &bc = f->band_colouring;
-    state.counters["bands"] = static_cast<double>((bc.begin.size() - 1) / bc.band_slots);
+    const BandColourLayout &bc = f->band_colouring;
+    state.counters["bands"] = bc.bands();
     uint32_t overflow = 0;
-    for (std::size_t k = bc.band_slots - 1; k + 1 < bc.begin.size(); k += bc.band_slots) overflow += bc.begin[k + 1] - bc.begin[k];
+    for (std::size_t k = bc.slots - 1; k + 1 < bc.begin.size(); k += bc.slots) overflow += bc.begin[k + 1] - bc.begin[k];
     state.counters["overflow_rows"] = overflow;
   }
 }
@@ -287,9 +287,10 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   const std::vector<ContactRow> &start = kind == SolverKind::Coloured ? f->coloured
                                          : kind == SolverKind::Banded ? f->banded
                                                                       : f->rows;
-  const Colouring &col = kind == SolverKind::Coloured ? f->colouring
-                         : kind == SolverKind::Banded ? f->band_colouring
-                                                      : f->bands;
+  RowLayout layout;
+  if (kind == SolverKind::Coloured) layout = f->colouring;
+  if (kind == SolverKind::Banded) layout = f->band_colouring;
+  if (kind == SolverKind::Strip) layout = f->bands;
   std::vector<ContactRow> rows;
   std::vector<Vec2> v;
   ContactSolver solver;
@@ -310,7 +311,11 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
     if (!warm)
       for (ContactRow &r : rows) r.p = 0.0;
     v = f->v_free;
-    sw.time(state, [&] { st = std::visit([&](auto &s) { return s.solve(rows, col, v, im, f->solve); }, solver); });
+    sw.time(state, [&] {
+      st = std::visit(
+          [&](auto &s) { return s.solve(rows, std::get<typename std::decay_t<decltype(s)>::Layout>(layout), v, im, f->solve); },
+          solver);
+    });
     sweeps += st.sweeps;
     row_updates += static_cast<double>(st.row_updates);
     converged = converged && st.converged;
@@ -348,12 +353,10 @@ void BM_SweepFloor(benchmark::State &state, int workers, SweepKernel kernel, boo
   for (auto &vk : v) applyAll(rows, vk, im);
   const double omega = f->solve.relaxation;
   const std::size_t n = rows.size();
-  const Colouring &layout = banded ? f->band_colouring : f->colouring;
-  const std::vector<uint32_t> &cb = layout.begin;
+  const std::vector<uint32_t> &cb = banded ? f->band_colouring.begin : f->colouring.begin;
+  const int slots = banded ? f->band_colouring.slots : 0;
   // Ranges whose rows may share grains (the overflow colour, or each band's overflow slot): one at a time.
-  auto serial = [&](std::size_t c) {
-    return layout.band_slots > 0 ? (c + 1) % layout.band_slots == 0 : c + 2 == cb.size();
-  };
+  auto serial = [&](std::size_t c) { return slots > 0 ? (c + 1) % slots == 0 : c + 2 == cb.size(); };
   std::vector<double> partial(2 * workers, 0.0);
   Stopwatch sw;
   for (auto _ : state) {

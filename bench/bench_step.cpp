@@ -39,9 +39,10 @@
 #include <string>
 #include <vector>
 
+#include "core/hash.hpp"
 #include "bench/bench_common.hpp"
-#include "engine/io/atomic_file.hpp"
-#include "engine/io/checkpoint.hpp"
+#include "io/atomic_file.hpp"
+#include "io/checkpoint.hpp"
 #include "engine/setup.hpp"
 
 namespace {
@@ -132,9 +133,9 @@ Checkpoint stepState(const SizeSpec &spec, const Scene &scene, int steps) {
   const Packing &pk = bench::storedPacking(spec.packing);
   const std::string_view xs(reinterpret_cast<const char *>(pk.grains.x.data()), pk.grains.x.size() * sizeof(Vec2));
   const std::string key = fmt::format("{}|{}|{}|{}|{:x}|{}", sceneToToml(scene), spec.packing, spec.tiles, steps,
-                                      fnv1a64(xs), kCheckpointFormatVersion);
+                                      fnv1a(xs), kCheckpointFormatVersion);
   const std::filesystem::path file =
-      packingCacheDir() / fmt::format("bench-state-{}-{:016x}.ckpt", spec.name, fnv1a64(key));
+      packingCacheDir() / fmt::format("bench-state-{}-{:016x}.ckpt", spec.name, fnv1a(key));
   if (bench::envOr("GASGRAIN_BENCH_FRESH_STATE", "0") != "1" && std::filesystem::exists(file)) {
     try {
       Checkpoint c = readCheckpoint(file);

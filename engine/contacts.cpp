@@ -131,10 +131,10 @@ struct RowMaker {
   void walls(uint32_t a, std::vector<ContactRow> &out) const {
     const Vec2 xa = x[a];
     const double r = radius[a];
-    wall(a, kWallLeft, xa.x - r, {-1, 0}, out);
-    wall(a, kWallRight, prm.box.width - xa.x - r, {1, 0}, out);
-    wall(a, kWallBottom, xa.y - r, {0, -1}, out);
-    wall(a, kWallTop, prm.box.height - xa.y - r, {0, 1}, out);
+    wall(a, kWallLeft, wallGap(xa, r, kWallLeft, prm.box), {-1, 0}, out);
+    wall(a, kWallRight, wallGap(xa, r, kWallRight, prm.box), {1, 0}, out);
+    wall(a, kWallBottom, wallGap(xa, r, kWallBottom, prm.box), {0, -1}, out);
+    wall(a, kWallTop, wallGap(xa, r, kWallTop, prm.box), {0, 1}, out);
   }
 };
 
@@ -202,11 +202,10 @@ void detectContacts(const Grains &g, const CellList &c, const DetectParams &prm,
   if (strip_begin) strip_begin->assign(offset.begin(), offset.end());
 }
 
-void partitionBands(std::span<const uint32_t> strip_begin, int bands, Colouring &col) {
+void partitionBands(std::span<const uint32_t> strip_begin, int bands, BandLayout &col) {
   const std::size_t n_strips = strip_begin.size() - 1;
   const uint32_t total = strip_begin.back();
   bands = std::max(1, std::min<int>(bands, static_cast<int>(n_strips)));
-  col.band_slots = 0;
   col.begin.assign(1, 0);
   std::size_t s = 0;
   for (int b = 1; b < bands; ++b) {
@@ -218,7 +217,6 @@ void partitionBands(std::span<const uint32_t> strip_begin, int bands, Colouring 
     s = cut;
   }
   col.begin.push_back(total);
-  col.begin.push_back(total);  // the (empty) overflow range keeps Colouring's layout
 }
 
 namespace {
@@ -234,11 +232,10 @@ int greedyColour(const ContactRow &r, uint64_t *used, uint64_t budget, int max_c
 }
 }  // namespace
 
-void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max_colours, Colouring &col,
+void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max_colours, ColourLayout &col,
                     std::vector<ContactRow> &scratch) {
   max_colours = std::clamp(max_colours, 1, 64);
   const uint64_t budget = max_colours == 64 ? ~0ull : ((1ull << max_colours) - 1);
-  col.band_slots = 0;
   std::vector<uint64_t> used(n_grains, 0);
   std::vector<uint8_t> colour(rows.size());
   std::vector<uint32_t> count(max_colours + 1, 0);
@@ -263,14 +260,14 @@ void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max
 }
 
 void colourBands(std::vector<ContactRow> &rows, std::span<const uint32_t> strip_begin, int bands, std::size_t n_grains,
-                 int max_colours, Colouring &col, std::vector<ContactRow> &scratch) {
-  Colouring band;
+                 int max_colours, BandColourLayout &col, std::vector<ContactRow> &scratch) {
+  BandLayout band;
   partitionBands(strip_begin, bands, band);
-  const int n_bands = static_cast<int>(band.begin.size()) - 2;
+  const int n_bands = band.bands();
   max_colours = std::clamp(max_colours, 1, 64);
   const uint64_t budget = max_colours == 64 ? ~0ull : ((1ull << max_colours) - 1);
   const int slots = max_colours + 1;
-  col.band_slots = slots;
+  col.slots = slots;
   col.begin.assign(std::size_t(n_bands) * slots + 1, static_cast<uint32_t>(rows.size()));
   std::vector<uint64_t> used(n_grains, 0);  // shared: bands coloured at once share no grain
   std::vector<uint8_t> colour(rows.size());

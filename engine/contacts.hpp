@@ -1,5 +1,6 @@
 #pragma once
-// Contact rows and their construction: cell-list detection, activation, warm start and colouring.
+// Contact rows' construction (the rows themselves: core/contact_rows.hpp): cell-list detection,
+// activation, warm start, and the colour stages that lay the rows out for a solver.
 // Invariants: after buildContacts the rows are in a deterministic order that depends only on the
 // grain state (never on thread count or scheduling); after colourContacts rows of one colour share
 // no grain, so a colour's rows may be solved in parallel.
@@ -7,36 +8,10 @@
 #include <span>
 #include <vector>
 
-#include "engine/grains.hpp"
+#include "core/contact_rows.hpp"
+#include "core/grains.hpp"
 
 namespace gg {
-
-// Walls as negative partner indices. A wall has infinite mass and takes no colour slot.
-enum WallId : int32_t { kWallLeft = -1, kWallRight = -2, kWallBottom = -3, kWallTop = -4 };
-
-// One frictionless contact row, 32 bytes, as the Gauss-Seidel kernel reads it.
-// n points from grain i to partner j (for a wall: from the grain towards the wall).
-// Relative normal velocity u = (v_j - v_i).n, > 0 separating. Condition 0 <= p _|_ u + bias >= 0.
-struct ContactRow {
-  int32_t i, j;   // grain indices; j < 0 names a wall
-  float nx, ny;   // unit normal (-)
-  float w_inv;    // 1 / (1/m_i + 1/m_j) (kg)
-  float bias;     // g/h when open; min(e min(u^n, 0), beta g/h) when touching (m/s)
-  double p;       // normal impulse (N s), >= 0
-};
-static_assert(sizeof(ContactRow) == 32);
-
-// Contact rows grouped by colour: rows [begin[c], begin[c+1]) form colour c. The last range is the
-// serial overflow colour (contacts that found no free slot within the budget).
-struct Colouring {
-  std::vector<uint32_t> begin;  // n_colours + 2 entries (parallel colours, overflow, end)
-  // Banded layout (colourBands, banded solver) when > 0: begin has bands * band_slots + 1 entries
-  // and range k holds band k / band_slots's rows of colour k % band_slots, the band's last slot
-  // being its serial overflow; bands b and b + 2 share no grain.
-  int band_slots = 0;
-  int parallelColours() const { return begin.empty() ? 0 : static_cast<int>(begin.size()) - 2; }
-  uint32_t overflowSize() const { return begin.empty() ? 0 : begin.back() - begin[begin.size() - 2]; }
-};
 
 // Previous step's impulses keyed by pair, in compressed rows by grain i: partners and impulses of
 // grain i are at [start[i], start[i+1]).
@@ -87,17 +62,17 @@ void binGrains(const Grains &g, const CellBox &box, double side_min, CellList &c
 void detectContacts(const Grains &g, const CellList &cells, const DetectParams &prm,
                     const WarmStart &warm, std::vector<ContactRow> &rows,
                     std::vector<uint32_t> *strip_begin = nullptr, DetectScratch *scratch = nullptr);
-// Groups detection strips into `bands` bands of about equal row counts (each >= 1 strip), as
-// ranges in `colouring.begin` (no overflow range): bands b and b + 2 never share a grain.
-void partitionBands(std::span<const uint32_t> strip_begin, int bands, Colouring &colouring);
+// Groups detection strips into `bands` bands of about equal row counts (each >= 1 strip): bands b
+// and b + 2 never share a grain.
+void partitionBands(std::span<const uint32_t> strip_begin, int bands, BandLayout &layout);
 // Greedy colouring in row order with a per-grain bit mask; rows are permuted into colour order.
 void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max_colours,
-                    Colouring &colouring, std::vector<ContactRow> &scratch);
+                    ColourLayout &layout, std::vector<ContactRow> &scratch);
 // Bands as partitionBands, each coloured greedily in row order on its own (rows of one band are
 // never swept at the same time as those of the next), rows permuted into (band, colour) order in
 // place of the band's detection-order range. Bands of a parity are coloured in parallel.
 void colourBands(std::vector<ContactRow> &rows, std::span<const uint32_t> strip_begin, int bands, std::size_t n_grains,
-                 int max_colours, Colouring &colouring, std::vector<ContactRow> &scratch);
+                 int max_colours, BandColourLayout &layout, std::vector<ContactRow> &scratch);
 // Orders grains along the cells (row-major cell index, then y, x): neighbours sit close in memory.
 std::vector<uint32_t> spatialOrder(const Grains &g, const CellBox &box, double side);
 

@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <string>
 
-#include "engine/grains.hpp"
-#include "engine/scene.hpp"
+#include "core/grains.hpp"
+#include "core/scene.hpp"
 
 namespace gg {
 

@@ -1,7 +1,7 @@
-// One step of MODEL §7, composed at load time from the effects a scene enables. Each stage is a
-// small free function named after the physics; step() runs the composed list and times each stage.
+// One step of docs/MODEL.md §7, composed at load time from the effects a scene enables. Each stage is
+// a small free function named after the physics; step() runs the composed list and times each stage.
 // Order note: detection and activation use x^n and v^n, so they run before the velocity updates
-// (gravity, pressure force); this is MODEL §7 steps 4-5 with the independent pair swapped.
+// (gravity, pressure force); this is docs/MODEL.md §7 steps 4-5 with the independent pair swapped.
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -9,6 +9,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <type_traits>
+#include <variant>
 
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
@@ -54,24 +56,39 @@ void detectStage(World &w, const StepContext &ctx, StepProfile &) {
   ContactState &c = w.contacts;
   binGrains(w.grains, w.scene.cell, cellSide(w, ctx), c.cells);
   detectContacts(w.grains, c.cells, ctx.detect, c.warm, c.rows, &c.strip_begin, &c.detect_scratch);
-  // Without a colour stage the rows form one serial range.
-  c.colouring.begin = {0, 0, static_cast<uint32_t>(c.rows.size())};
-  c.colouring.band_slots = 0;
+}
+
+// The layout of the rows as the colour stage fills it, kept across steps (its vectors reused).
+template <class L>
+L &layoutAs(RowLayout &layout) {
+  if (L *l = std::get_if<L>(&layout)) return *l;
+  return layout.emplace<L>();
 }
 
 void colourStage(World &w, const StepContext &, StepProfile &) {
   ContactState &c = w.contacts;
-  colourContacts(c.rows, w.grains.size(), w.scene.contacts.max_colours, c.colouring, c.scratch);
+  colourContacts(c.rows, w.grains.size(), w.scene.contacts.max_colours, layoutAs<ColourLayout>(c.layout), c.scratch);
 }
 
 void bandColourStage(World &w, const StepContext &, StepProfile &) {
   ContactState &c = w.contacts;
   colourBands(c.rows, c.strip_begin, w.scene.contacts.bands, w.grains.size(), w.scene.contacts.max_colours,
-              c.colouring, c.scratch);
+              layoutAs<BandColourLayout>(c.layout), c.scratch);
 }
 
 void bandStage(World &w, const StepContext &, StepProfile &) {
-  partitionBands(w.contacts.strip_begin, w.scene.contacts.bands, w.contacts.colouring);
+  partitionBands(w.contacts.strip_begin, w.scene.contacts.bands, layoutAs<BandLayout>(w.contacts.layout));
+}
+
+// The colour stage of a row layout; null for rows in detection order.
+StageFn layoutStage(RowLayoutKind k) {
+  switch (k) {
+    case RowLayoutKind::Detection: return nullptr;
+    case RowLayoutKind::Colours: return colourStage;
+    case RowLayoutKind::Bands: return bandStage;
+    case RowLayoutKind::BandColours: return bandColourStage;
+  }
+  return nullptr;
 }
 
 void pressureForceStage(World &w, const StepContext &ctx, StepProfile &) {
@@ -87,7 +104,11 @@ void gravityStage(World &w, const StepContext &ctx, StepProfile &) {
 void solveContactsStage(World &w, const StepContext &ctx, StepProfile &prof) {
   ContactState &c = w.contacts;
   ContactSolveStats st = std::visit(
-      [&](auto &s) { return s.solve(c.rows, c.colouring, w.grains.v, w.grains.inv_mass, ctx.solve); }, c.solver);
+      [&](auto &s) {
+        using Layout = typename std::decay_t<decltype(s)>::Layout;
+        return s.solve(c.rows, layoutAs<Layout>(c.layout), w.grains.v, w.grains.inv_mass, ctx.solve);
+      },
+      c.solver);
   prof.sweeps = st.sweeps;
   prof.row_updates = st.row_updates;
   prof.residual = st.residual;
@@ -147,9 +168,7 @@ std::vector<StageEntry> composeStep(const Scene &s) {
   }
   if (contacts) {
     p.push_back({Stage::Detect, detectStage});
-    if (s.contacts.solver == ContactSolverKind::Coloured) p.push_back({Stage::Colour, colourStage});
-    if (s.contacts.solver == ContactSolverKind::Banded) p.push_back({Stage::Colour, bandColourStage});
-    if (s.contacts.solver == ContactSolverKind::Strip) p.push_back({Stage::Colour, bandStage});
+    if (StageFn lay = layoutStage(contactSolverInfo(s.contacts.solver).layout)) p.push_back({Stage::Colour, lay});
   }
   if (s.gas.enabled) p.push_back({Stage::PressureForce, pressureForceStage});
   if (s.gravity.enabled) p.push_back({Stage::Gravity, gravityStage});

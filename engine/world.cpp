@@ -1,11 +1,11 @@
 #include "engine/world.hpp"
 
-
 #include <algorithm>
 #include <cstring>
 
 #include <fmt/format.h>
 
+#include "core/hash.hpp"
 #include "engine/setup.hpp"
 
 namespace gg {
@@ -22,14 +22,7 @@ World makeWorld(const Scene &scene, Grains grains) {
   validateGrains(grains, scene, scene.grains.source == GrainSource::List ? "grains.list" : "grain");
   w.grains = std::move(grains);
   diameterStats(w.grains, scene, w.d_max, w.d_mean);
-  switch (scene.contacts.solver) {
-    case ContactSolverKind::Sequential: w.contacts.solver = SequentialGS{}; break;
-    case ContactSolverKind::Coloured: w.contacts.solver = ColouredGS{}; break;
-    case ContactSolverKind::Banded: w.contacts.solver = BandedGS{}; break;
-    case ContactSolverKind::Strip: w.contacts.solver = StripGS{}; break;
-    case ContactSolverKind::Jacobi: w.contacts.solver = JacobiSolver{}; break;
-    case ContactSolverKind::Apgd: w.contacts.solver = ApgdSolver{}; break;
-  }
+  w.contacts.solver = makeContactSolver(scene.contacts.solver);
   if (scene.gas.enabled) w.gas = std::make_unique<GasPhase>(scene.gas, scene.cell, w.grains);
   w.pipeline = composeStep(scene);
   return w;
@@ -60,14 +53,7 @@ Observables observe(const World &w) {
   for (const ContactRow &r : w.contacts.rows) {
     const Vec2 xi = g.x[r.i];
     const double ri = g.radius[r.i];
-    double gap;
-    switch (r.j) {
-      case kWallLeft: gap = xi.x - ri; break;
-      case kWallRight: gap = b.width - xi.x - ri; break;
-      case kWallBottom: gap = xi.y - ri; break;
-      case kWallTop: gap = b.height - xi.y - ri; break;
-      default: gap = norm(g.x[r.j] - xi) - ri - g.radius[r.j];
-    }
+    const double gap = r.j < 0 ? wallGap(xi, ri, r.j, b) : norm(g.x[r.j] - xi) - ri - g.radius[r.j];
     worst = std::max(worst, -gap);
   }
   o.max_overlap = worst;
@@ -87,17 +73,6 @@ Vec2 wallReaction(const World &w) {
   return (1.0 / w.scene.time.h) * sum;
 }
 
-namespace {
-struct Fnv {
-  uint64_t h = 1469598103934665603ull;
-  void bytes(const void *p, std::size_t n) {
-    const auto *c = static_cast<const unsigned char *>(p);
-    for (std::size_t k = 0; k < n; ++k) { h ^= c[k]; h *= 1099511628211ull; }
-  }
-  template <class T> void value(const T &v) { bytes(&v, sizeof v); }
-};
-}  // namespace
-
 std::string nonFiniteReport(const World &w) {
   const int64_t k = w.profile.first_non_finite;
   if (k < 0 || static_cast<std::size_t>(k) >= w.grains.size()) return {};
@@ -107,7 +82,7 @@ std::string nonFiniteReport(const World &w) {
 }
 
 uint64_t stateHash(const World &w) {
-  Fnv f;
+  Fnv1a f;
   f.value(w.t);
   f.value(w.step);
   const Grains &g = w.grains;

@@ -4,47 +4,29 @@
 #include <array>
 #include <cstdint>
 #include <memory>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "core/contact_rows.hpp"
+#include "core/errors.hpp"
+#include "core/grains.hpp"
+#include "core/scene.hpp"
+#include "core/solve_status.hpp"
 #include "engine/contacts.hpp"
 #include "engine/gas/gas_phase.hpp"
-#include "engine/grains.hpp"
 #include "engine/relaxation_control.hpp"
-#include "engine/scene.hpp"
 #include "solvers/contact/contact_solver.hpp"
 
 namespace gg {
 
-// A bad scene or bad input: names the field, the value and what is allowed, and where it came
-// from when known (origin: a file path, "built-in scene X" or "--set k=v"; line and column in it,
-// 0 = unknown). what() reads "origin:line:column: field = value: allowed"; with an empty field
-// (a TOML syntax error) it reads "origin:line:column: allowed".
-struct SceneError : std::runtime_error {
-  std::string field, value, allowed;
-  std::string origin;
-  int line = 0, column = 0;
-  SceneError(std::string f, std::string v, std::string a, std::string o = {}, int l = 0, int c = 0)
-      : std::runtime_error(message(f, v, a, o, l, c)), field(std::move(f)), value(std::move(v)),
-        allowed(std::move(a)), origin(std::move(o)), line(l), column(c) {}
-  static std::string message(const std::string &f, const std::string &v, const std::string &a,
-                             const std::string &o, int l, int c) {
-    std::string m = o;
-    if (!o.empty() && l > 0) m += ":" + std::to_string(l) + ":" + std::to_string(c);
-    if (!m.empty()) m += ": ";
-    return f.empty() ? m + a : m + f + " = " + v + ": " + a;
-  }
-};
-
-// The stages of MODEL §7, in execution order. Each stage is timed into StepProfile::seconds[stage].
+// The stages of docs/MODEL.md §7, in execution order. Each stage is timed into StepProfile::seconds[stage].
 enum class Stage : int {
   Rain,           // release a batch of grains (raining scenes only)
   Reorder,        // spatial reordering of grains every N steps
   Smooth,         // grains -> grid fields                       (gas)
   Pressure,       // implicit pressure solve p^n -> p^{n+1}       (gas)
   Detect,         // cell list, candidates, activation at x^n, v^n; warm start
-  Colour,         // colouring into contiguous ranges (coloured solver) or bands (strip solver)
+  Colour,         // the rows laid out for the solver: colours, bands, or bands of colours
   PressureForce,  // v += h F_P / m                               (gas)
   Gravity,        // v += h g
   SolveContacts,  // projected Gauss-Seidel to tolerance -> v^{n+1}, impulses
@@ -88,7 +70,7 @@ struct StageEntry {
 struct ContactState {
   CellList cells;
   std::vector<ContactRow> rows, scratch;
-  Colouring colouring;              // colours, or bands for the strip solver
+  RowLayout layout;                  // the rows as the solver takes them (its Layout); set by the colour stage
   std::vector<uint32_t> strip_begin; // first row of each detection strip
   DetectScratch detect_scratch;      // detection's per-strip buffers, reused every step
   WarmStart warm;

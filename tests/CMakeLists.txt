@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED)
 file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(gasgrain_tests ${test_sources})
-target_link_libraries(gasgrain_tests PRIVATE gasgrain_engine gasgrain_analysis GTest::gtest GTest::gtest_main
+target_link_libraries(gasgrain_tests PRIVATE gasgrain_driver gasgrain_analysis SuiteSparse::SuiteSparse Eigen3::Eigen fmt::fmt GTest::gtest GTest::gtest_main
   gasgrain_warnings tomlplusplus::tomlplusplus HDF5::HDF5)
 target_compile_definitions(gasgrain_tests PRIVATE GASGRAIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   GASGRAIN_CLI="$<TARGET_FILE:gasgrain>")

@@ -12,8 +12,9 @@
 #include <cstring>
 #include <sstream>
 
-#include "engine/io/atomic_file.hpp"
-#include "engine/io/checkpoint.hpp"
+#include "core/hash.hpp"
+#include "io/atomic_file.hpp"
+#include "io/checkpoint.hpp"
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
 #include "tests/test_checkpoint_scenes.hpp"
@@ -295,7 +296,7 @@ std::string olderFormat(const std::string &bytes, std::size_t at, std::size_t n,
   const uint64_t payload = old.size() - 24;
   std::memcpy(old.data() + 8, &version, sizeof version);
   std::memcpy(old.data() + 16, &payload, sizeof payload);
-  const uint64_t sum = fnv1a64(old);
+  const uint64_t sum = fnv1a(old);
   old.append(reinterpret_cast<const char *>(&sum), sizeof sum);
   return old;
 }

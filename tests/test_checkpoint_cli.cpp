@@ -19,8 +19,8 @@
 #include <sstream>
 #include <thread>
 
-#include "engine/io/checkpoint.hpp"
-#include "engine/io/scene_file.hpp"
+#include "io/checkpoint.hpp"
+#include "io/scene_file.hpp"
 #include "tests/test_checkpoint_scenes.hpp"
 #include "tests/test_support.hpp"
 

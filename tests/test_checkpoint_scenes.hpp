@@ -5,7 +5,7 @@
 // grain velocity field drives the pressure. Reordering every 50 steps; gas on a 12 x 16 grid.
 #include <cmath>
 
-#include "engine/scene.hpp"
+#include "core/scene.hpp"
 
 namespace gg::testing_scenes {
 

@@ -9,11 +9,11 @@
 #include <fstream>
 #include <sstream>
 
-#include "engine/io/packing_file.hpp"
-#include "engine/io/png_frame.hpp"
-#include "engine/io/scene_file.hpp"
-#include "engine/io/series.hpp"
-#include "engine/io/snapshot.hpp"
+#include "io/packing_file.hpp"
+#include "io/png_frame.hpp"
+#include "io/scene_file.hpp"
+#include "io/series.hpp"
+#include "io/snapshot.hpp"
 #include "tests/test_support.hpp"
 
 namespace gg {

@@ -8,7 +8,7 @@
 #include <set>
 
 #include "engine/setup.hpp"
-#include "engine/workers.hpp"
+#include "core/workers.hpp"
 #include "engine/world.hpp"
 
 namespace gg {
@@ -224,7 +224,7 @@ World settlingHeap() {
 TEST(Contacts, ColouringIsValid) {
   World w = settlingHeap();
   const ContactState &c = w.contacts;
-  const Colouring &col = c.colouring;
+  const ColourLayout &col = std::get<ColourLayout>(c.layout);
   ASSERT_GE(col.parallelColours(), 3);
   for (int k = 0; k < col.parallelColours(); ++k) {
     std::set<int32_t> seen;
@@ -238,7 +238,7 @@ TEST(Contacts, ColouringIsValid) {
   EXPECT_EQ(col.begin.back(), c.rows.size());
   // A tiny budget forces an overflow colour; the parallel colours stay valid.
   std::vector<ContactRow> rows = c.rows, scratch;
-  Colouring small;
+  ColourLayout small;
   colourContacts(rows, w.grains.size(), 2, small, scratch);
   EXPECT_EQ(small.parallelColours(), 2);
   EXPECT_GT(small.overflowSize(), 0u);
@@ -273,17 +273,17 @@ TEST(Contacts, BandColouringIsValid) {
   for (int budget : {32, 2}) {
     const World w = stepWith(ContactSolverKind::Banded, budget);
     const std::vector<ContactRow> &rows = w.contacts.rows;
-    const Colouring &col = w.contacts.colouring;
-    ASSERT_EQ(col.band_slots, budget + 1);
-    ASSERT_EQ(col.begin.size(), 4u * col.band_slots + 1);
+    const BandColourLayout &col = std::get<BandColourLayout>(w.contacts.layout);
+    ASSERT_EQ(col.slots, budget + 1);
+    ASSERT_EQ(col.begin.size(), 4u * col.slots + 1);
     EXPECT_EQ(col.begin.front(), 0u);
     EXPECT_EQ(col.begin.back(), rows.size());
     EXPECT_TRUE(std::is_sorted(col.begin.begin(), col.begin.end()));
     std::vector<std::set<int32_t>> band_grains(4);
     std::size_t overflow = 0;
     for (std::size_t k = 0; k + 1 < col.begin.size(); ++k) {
-      const int band = static_cast<int>(k / col.band_slots);
-      const bool is_overflow = k % col.band_slots == std::size_t(col.band_slots - 1);
+      const int band = static_cast<int>(k / col.slots);
+      const bool is_overflow = k % col.slots == std::size_t(col.slots - 1);
       std::set<int32_t> seen;
       for (uint32_t r = col.begin[k]; r < col.begin[k + 1]; ++r) {
         overflow += is_overflow;
@@ -291,7 +291,7 @@ TEST(Contacts, BandColouringIsValid) {
           if (g < 0) continue;
           band_grains[band].insert(g);
           if (!is_overflow) {
-            EXPECT_TRUE(seen.insert(g).second) << "band " << band << " colour " << k % col.band_slots << " shares grain " << g;
+            EXPECT_TRUE(seen.insert(g).second) << "band " << band << " colour " << k % col.slots << " shares grain " << g;
           }
         }
       }
@@ -327,11 +327,11 @@ TEST(Contacts, VectorSweepKernelIsBitIdenticalToScalar) {
   prm.max_sweeps = 5000;
   prm.relaxation = 1.8;
   std::vector<ContactRow> recoloured = c.rows, scratch;
-  Colouring small;
+  ColourLayout small;
   colourContacts(recoloured, w.grains.size(), 2, small, scratch);
   ASSERT_GT(small.overflowSize(), 0u);
-  struct Case { const char *name; const std::vector<ContactRow> &rows; const Colouring &col; };
-  for (const Case &cs : {Case{"scene colouring", c.rows, c.colouring}, Case{"budget 2", recoloured, small}}) {
+  struct Case { const char *name; const std::vector<ContactRow> &rows; const ColourLayout &col; };
+  for (const Case &cs : {Case{"scene colouring", c.rows, std::get<ColourLayout>(c.layout)}, Case{"budget 2", recoloured, small}}) {
     std::vector<ContactRow> rs = cs.rows, rv = cs.rows;
     for (ContactRow &r : rs) r.p = 0;
     for (ContactRow &r : rv) r.p = 0;
@@ -371,7 +371,7 @@ TEST(Contacts, ActiveSetVisitsFewerRowsAndStopsOnAFullSweep) {
       v = w.grains.v;
       for (Vec2 &u : v) u.y -= 1e-4;  // one step of gravity to resolve
       prm.active_set = active;
-      return ColouredGS().solve(rs, c.colouring, v, w.grains.inv_mass, prm);
+      return ColouredGS().solve(rs, std::get<ColourLayout>(c.layout), v, w.grains.inv_mass, prm);
     };
     std::vector<ContactRow> rp, ra;
     std::vector<Vec2> vp, va;
@@ -379,7 +379,7 @@ TEST(Contacts, ActiveSetVisitsFewerRowsAndStopsOnAFullSweep) {
     std::size_t zero = 0;
     for (const ContactRow &r : ra) zero += r.p == 0.0;
     ColouredGS gs;
-    const auto [dsum, psum] = gs.sweep(ra, c.colouring, va, w.grains.inv_mass, prm.relaxation);
+    const auto [dsum, psum] = gs.sweep(ra, std::get<ColourLayout>(c.layout), va, w.grains.inv_mass, prm.relaxation);
     double vscale = 0, dv = 0;
     for (std::size_t i = 0; i < vp.size(); ++i) {
       vscale = std::max(vscale, norm(vp[i]));

@@ -10,12 +10,12 @@
 #include <numbers>
 #include <sstream>
 
-#include "engine/io/atomic_file.hpp"
-#include "engine/io/png_frame.hpp"
-#include "engine/io/run_dir.hpp"
-#include "engine/io/run_driver.hpp"
-#include "engine/io/series.hpp"
-#include "engine/io/snapshot.hpp"
+#include "io/atomic_file.hpp"
+#include "io/png_frame.hpp"
+#include "io/run_dir.hpp"
+#include "tools/driver/run_driver.hpp"
+#include "io/series.hpp"
+#include "io/snapshot.hpp"
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
 #include "tests/test_support.hpp"

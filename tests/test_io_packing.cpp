@@ -8,9 +8,10 @@
 #include <fstream>
 #include <sstream>
 
-#include "engine/io/h5_util.hpp"
-#include "engine/io/packing_file.hpp"
-#include "engine/io/scene_file.hpp"
+#include "io/h5_util.hpp"
+#include "io/packing_file.hpp"
+#include "tools/driver/initial_grains.hpp"
+#include "io/scene_file.hpp"
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
 #include "tests/test_support.hpp"

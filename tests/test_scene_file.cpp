@@ -16,7 +16,7 @@
 #include <toml++/toml.h>
 #include <unistd.h>
 
-#include "engine/io/scene_file.hpp"
+#include "io/scene_file.hpp"
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
 
@@ -675,6 +675,12 @@ TEST(SceneFile, EveryFieldOfSceneIsReadAndWritten) {
 
 // ---- the reference page --------------------------------------------------------------------------
 
+// "`text`", appended (GCC 12 -O3 warns falsely, -Wrestrict, on a literal + std::string temporary).
+std::string backticked(std::string_view text) {
+  std::string s = "`";
+  return s.append(text).append("`");
+}
+
 TEST(SceneDocs, EveryKeyIsDocumented) {
   std::ifstream in(std::string(GASGRAIN_SOURCE_DIR) + "/docs/SCENE.md");
   ASSERT_TRUE(in) << "docs/SCENE.md missing";
@@ -688,16 +694,16 @@ TEST(SceneDocs, EveryKeyIsDocumented) {
   for (auto &&[sec, node] : t) {
     if (!node.is_table()) {
       ++keys;
-      EXPECT_CONTAINS(page, "`" + std::string(sec.str()) + "`");
+      EXPECT_CONTAINS(page, backticked(sec.str()));
       continue;
     }
     for (auto &&[k, n] : *node.as_table()) {
       ++keys;
-      EXPECT_CONTAINS(page, "`" + std::string(sec.str()) + "." + std::string(k.str()) + "`");
+      EXPECT_CONTAINS(page, backticked(std::string(sec.str()).append(".").append(k.str())));
     }
   }
   EXPECT_GE(keys, 73u);
-  for (const auto &[name, description] : builtinScenes()) EXPECT_CONTAINS(page, "`" + name + "`");
+  for (const auto &[name, description] : builtinScenes()) EXPECT_CONTAINS(page, backticked(name));
 }
 
 }  // namespace

@@ -34,8 +34,12 @@ inline std::string slurp(const std::filesystem::path &p) {
   return s.str();
 }
 
-// A path quoted for the shell.
-inline std::string q(const std::filesystem::path &p) { return "'" + p.string() + "'"; }
+// A path quoted for the shell. Appended, not "'" + ... : GCC 12 -O3 warns (-Wrestrict, falsely) on
+// a literal + std::string temporary.
+inline std::string q(const std::filesystem::path &p) {
+  std::string s = "'";
+  return s.append(p.string()).append("'");
+}
 
 struct CliResult {
   int rc = -1;

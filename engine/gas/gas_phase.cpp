@@ -27,9 +27,8 @@
 #include <numbers>
 #include <stdexcept>
 
-#include "engine/gas/cic.hpp"
+#include "core/gas_grid.hpp"
 #include "engine/gas/pressure_system.hpp"
-#include "engine/world.hpp"
 #include "solvers/pressure/pressure_solver.hpp"
 
 namespace gg {
@@ -45,36 +44,13 @@ struct NodeAcc {
   double a, w, wx, wy;
 };
 
-void validate(const GasSettings &s, const CellBox &box, int ny) {
-  auto bad = [](const char *f, auto v, const char *allowed) {
-    throw SceneError(f, fmt::format("{}", v), allowed);
-  };
-  if (s.nodes_across < 2) bad("gas.nodes_across", s.nodes_across, "must be >= 2 (-)");
-  if (ny < 2) bad("gas.nodes_across", s.nodes_across, "gives fewer than 2 grid rows over the cell height");
-  if (!(box.width > 0 && box.height > 0)) bad("cell.width", box.width, "cell must have positive size (m)");
-  if (!(s.viscosity > 0)) bad("gas.viscosity", s.viscosity, "must be > 0 (Pa s)");
-  if (!(s.p0 > 0)) bad("gas.p0", s.p0, "must be > 0 (Pa)");
-  if (!(s.theta >= 0.6 && s.theta <= 1.0)) bad("gas.theta", s.theta, "must lie in [0.6, 1] (-)");
-  if (!(s.rho2_min > 0)) bad("gas.rho2_min", s.rho2_min, "must be > 0 (-)");
-  const double lo = s.cutoff_basis == CutoffBasis::TwoD ? (2.0 / 3.0) * s.rho2_min : s.rho2_min;
-  if (!(s.rho_max > lo && s.rho_max < 1.0))
-    bad("gas.rho_max", s.rho_max, "must lie between the lower cutoff (3-D) and 1 (-)");
-  if (!(s.tolerance > 0)) bad("gas.tolerance", s.tolerance, "must be > 0 (-)");
-  if (s.max_iterations < 1) bad("gas.max_iterations", s.max_iterations, "must be >= 1 (-)");
-  if (s.lag < 1) bad("gas.lag", s.lag, "must be >= 1 (steps)");
-  if (s.refresh_iterations < 0) bad("gas.refresh_iterations", s.refresh_iterations, "must be >= 0 (-; 0 = off)");
-}
-
-// The grid of the settings, after checking them (throws SceneError).
+// The grid of the settings, after checking them (throws SceneError): the same checks as a scene's,
+// the grid's rows included whether or not `enabled` is set (a GasPhase is the gas switched on).
 GasGrid checkedGrid(const GasSettings &s, const CellBox &box) {
-  GasGrid g;
-  g.nx = s.nodes_across;
-  g.width = box.width;
-  g.height = box.height;
-  g.l = box.width / std::max(1, s.nodes_across);
-  g.ny = g.l > 0 ? static_cast<int>(std::lround(box.height / g.l)) : 0;
-  validate(s, box, g.ny);
-  return g;
+  GasSettings on = s;
+  on.enabled = true;
+  validateGas(on, box);
+  return gasGridFor(box, s.nodes_across);
 }
 
 }  // namespace

@@ -8,19 +8,13 @@
 #include <string>
 #include <vector>
 
-#include "engine/grains.hpp"
-#include "engine/scene.hpp"
+#include "core/gas_grid.hpp"
+#include "core/grains.hpp"
+#include "core/scene.hpp"
+#include "core/solve_status.hpp"
 
 namespace gg {
 
-// Cell-centred grid: node (i, j) at ((i + 1/2) l, (j + 1/2) l); fields row-major, index j * nx + i.
-// l = width / nx exactly; ny = round(height / l), so the grid covers ny l, which differs from the cell
-// height by less than l / 2 when height / l is not an integer (its top face is then the top wall).
-struct GasGrid {
-  int nx = 0, ny = 0;
-  double l = 0;      // lattice constant (m)
-  double width = 0, height = 0;  // cell (m); ny = round(height / l), walls on cell faces
-};
 
 // What the gas phase carries from one step to the next besides p^n (pressure()/pressureMutable()):
 // a checkpoint saves it and a resumed run restores it, so that the resumed run continues
@@ -34,12 +28,6 @@ struct GasRestartState {
   std::vector<double> p_prev1, p_prev2;  // p^(n-1), p^(n-2) for the extrapolated guess (Pa); empty: none yet
 };
 
-struct PressureSolveStatus {
-  bool ok = true;           // false: the solve failed or did not converge
-  int iterations = 0;       // solver iterations (1 for a direct solve) (-)
-  double residual = 0.0;    // relative residual |b - A p| / |b| (-)
-  std::string message;      // what went wrong, when !ok
-};
 
 class GasPhase {
  public:

@@ -6,8 +6,8 @@
 // and residual sums. The kernel is picked at run time: the build targets plain x86-64.
 #include <cstdint>
 
-#include "engine/contacts.hpp"
-#include "engine/vec2.hpp"
+#include "core/contact_rows.hpp"
+#include "core/vec2.hpp"
 
 namespace gg {
 

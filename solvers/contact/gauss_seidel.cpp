@@ -5,6 +5,7 @@
 #include <tbb/partitioner.h>
 
 #include <algorithm>
+#include <span>
 
 namespace gg {
 
@@ -79,15 +80,15 @@ ContactSolveStats sweepActiveSet(std::size_t n_rows, const ContactSolveParams &p
 // `keep(c)` is false (serial overflow ranges, whose row order matters) are left whole. Returns the
 // number of rows an active sweep visits.
 template <class Keep>
-uint64_t partitionActive(bool again, ContactRow *rows, const Colouring &col, int n_ranges, std::vector<uint32_t> &ends,
-                         std::vector<ContactRow> &scratch, Keep &&keep) {
+uint64_t partitionActive(bool again, ContactRow *rows, std::span<const uint32_t> begin, int n_ranges,
+                         std::vector<uint32_t> &ends, std::vector<ContactRow> &scratch, Keep &&keep) {
   if (!again) {
-    ends.assign(col.begin.begin() + 1, col.begin.end());
-    scratch.resize(col.begin.back());
+    ends.assign(begin.begin() + 1, begin.end());
+    scratch.resize(begin.back());
   }
   tbb::parallel_for(0, n_ranges, [&](int c) {
     if (!keep(c)) return;
-    ContactRow *const e = rows + col.begin[c + 1];
+    ContactRow *const e = rows + begin[c + 1];
     if (again) {
       ContactRow *front = rows + ends[c];
       for (ContactRow *r = front; r < e; ++r)
@@ -95,8 +96,8 @@ uint64_t partitionActive(bool again, ContactRow *rows, const Colouring &col, int
       ends[c] = static_cast<uint32_t>(front - rows);
       return;
     }
-    ContactRow *front = rows + col.begin[c];
-    ContactRow *const s0 = scratch.data() + col.begin[c];
+    ContactRow *front = rows + begin[c];
+    ContactRow *const s0 = scratch.data() + begin[c];
     ContactRow *s = s0;
     for (const ContactRow *r = front; r < e; ++r) {  // front never passes r: in place
       if (r->p != 0.0) *front++ = *r;
@@ -106,7 +107,7 @@ uint64_t partitionActive(bool again, ContactRow *rows, const Colouring &col, int
     std::copy(s0, s, front);
   });
   uint64_t n = 0;
-  for (int c = 0; c < n_ranges; ++c) n += ends[c] - col.begin[c];
+  for (int c = 0; c < n_ranges; ++c) n += ends[c] - begin[c];
   return n;
 }
 
@@ -119,7 +120,7 @@ std::pair<double, double> mergePartials(const std::vector<double> &partial) {
 }
 }  // namespace
 
-ContactSolveStats SequentialGS::solve(std::span<ContactRow> rows, const Colouring &, std::span<Vec2> v,
+ContactSolveStats SequentialGS::solve(std::span<ContactRow> rows, const Layout &, std::span<Vec2> v,
                                       std::span<const double> inv_mass, const ContactSolveParams &prm) {
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
@@ -145,7 +146,7 @@ uint32_t chunkBegin(uint32_t b, uint32_t n, uint32_t k, uint32_t chunks) { retur
 // chunk, chunks numbered over all colours in order (null: whole chunks); the overflow colour is
 // always visited whole.
 template <class Body>
-void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&body, const uint32_t *chunk_ends = nullptr) {
+void forEachColour(const ColourLayout &col, std::vector<double> &partial, Body &&body, const uint32_t *chunk_ends = nullptr) {
   const int n_par = col.parallelColours();
   partial.assign(std::size_t(n_par + 1) * kChunks * 2, 0.0);
   uint32_t first = 0;  // number of the colour's first chunk
@@ -168,7 +169,7 @@ void forEachColour(const Colouring &col, std::vector<double> &partial, Body &&bo
 }
 }  // namespace
 
-std::pair<double, double> ColouredGS::sweepRanges(ContactRow *rp, const Colouring &col, const uint32_t *ends, Vec2 *vp,
+std::pair<double, double> ColouredGS::sweepRanges(ContactRow *rp, const ColourLayout &col, const uint32_t *ends, Vec2 *vp,
                                                   const double *im, double omega) {
   forEachColour(
       col, partial_,
@@ -179,12 +180,12 @@ std::pair<double, double> ColouredGS::sweepRanges(ContactRow *rp, const Colourin
   return mergePartials(partial_);
 }
 
-std::pair<double, double> ColouredGS::sweep(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
+std::pair<double, double> ColouredGS::sweep(std::span<ContactRow> rows, const ColourLayout &col, std::span<Vec2> v,
                                             std::span<const double> inv_mass, double omega) {
   return sweepRanges(rows.data(), col, nullptr, v.data(), inv_mass.data(), omega);
 }
 
-ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
+ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const ColourLayout &col, std::span<Vec2> v,
                                     std::span<const double> inv_mass, const ContactSolveParams &prm) {
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
@@ -200,18 +201,18 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const Colouring 
   // spanned the whole packing and the two cores fought over its cache lines: 2.95 ms per full sweep
   // of the 160k step instead of 0.9).
   const int n_par = col.parallelColours();
-  chunks_.begin.clear();
+  chunk_begin_.clear();
   for (int c = 0; c < n_par; ++c) {
     const uint32_t b = col.begin[c], n = col.begin[c + 1] - b, chunks = chunkCount(n);
-    for (uint32_t k = 0; k < chunks; ++k) chunks_.begin.push_back(chunkBegin(b, n, k, chunks));
+    for (uint32_t k = 0; k < chunks; ++k) chunk_begin_.push_back(chunkBegin(b, n, k, chunks));
   }
-  const int n_chunks = static_cast<int>(chunks_.begin.size());
-  chunks_.begin.push_back(col.begin[n_par]);  // the overflow colour: kept whole
-  chunks_.begin.push_back(col.begin[n_par + 1]);
+  const int n_chunks = static_cast<int>(chunk_begin_.size());
+  chunk_begin_.push_back(col.begin[n_par]);  // the overflow colour: kept whole
+  chunk_begin_.push_back(col.begin[n_par + 1]);
   return sweepActiveSet(
       rows.size(), prm, full,
       [&](bool again) {
-        return partitionActive(again, rp, chunks_, n_chunks + 1, active_end_, idle_, [&](int c) { return c < n_chunks; });
+        return partitionActive(again, rp, chunk_begin_, n_chunks + 1, active_end_, idle_, [&](int c) { return c < n_chunks; });
       },
       [&] { return sweepRanges(rp, col, active_end_.data(), vp, im, w); });
 }
@@ -231,12 +232,12 @@ void forEachBandPhase(int n, Body &&body) {
 }
 }  // namespace
 
-std::pair<double, double> StripGS::sweep(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+std::pair<double, double> StripGS::sweep(std::span<ContactRow> rows, const Layout &bands, std::span<Vec2> v,
                                          std::span<const double> inv_mass, double omega) {
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
-  const int n = static_cast<int>(bands.begin.size()) - 2;
+  const int n = bands.bands();
   partial_.assign(std::size_t(std::max(n, 0)) * 2, 0.0);
   forEachBandPhase(n, [&](int b) {
     double dsum = 0, psum = 0;
@@ -250,31 +251,25 @@ std::pair<double, double> StripGS::sweep(std::span<ContactRow> rows, const Colou
   return mergePartials(partial_);
 }
 
-ContactSolveStats StripGS::solve(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+ContactSolveStats StripGS::solve(std::span<ContactRow> rows, const Layout &bands, std::span<Vec2> v,
                                  std::span<const double> inv_mass, const ContactSolveParams &prm) {
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
-  forEachBandPhase(static_cast<int>(bands.begin.size()) - 2, [&](int b) {
+  forEachBandPhase(bands.bands(), [&](int b) {
     for (uint32_t k = bands.begin[b]; k < bands.begin[b + 1]; ++k) applyImpulse(rp[k], vp, im);
   });
   return sweepToTolerance(rows.size(), prm, [&] { return sweep(rows, bands, v, inv_mass, prm.relaxation); });
 }
 
-namespace {
-int bandCount(const Colouring &col) {
-  return col.band_slots > 0 ? static_cast<int>((col.begin.size() - 1) / col.band_slots) : 0;
-}
-}  // namespace
-
-std::pair<double, double> BandedGS::sweep(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
+std::pair<double, double> BandedGS::sweep(std::span<ContactRow> rows, const Layout &col, std::span<Vec2> v,
                                           std::span<const double> inv_mass, double omega) {
   return sweepRanges(rows.data(), col, nullptr, v.data(), inv_mass.data(), omega);
 }
 
-std::pair<double, double> BandedGS::sweepRanges(ContactRow *rp, const Colouring &col, const uint32_t *ends, Vec2 *vp,
+std::pair<double, double> BandedGS::sweepRanges(ContactRow *rp, const Layout &col, const uint32_t *ends, Vec2 *vp,
                                                 const double *im, double omega) {
-  const int n = bandCount(col), slots = col.band_slots;
+  const int n = col.bands(), slots = col.slots;
   partial_.assign(std::size_t(n) * 2, 0.0);
   forEachBandPhase(n, [&](int b) {
     double sums[2] = {0.0, 0.0};
@@ -289,13 +284,13 @@ std::pair<double, double> BandedGS::sweepRanges(ContactRow *rp, const Colouring 
   return mergePartials(partial_);
 }
 
-ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Colouring &col, std::span<Vec2> v,
+ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Layout &col, std::span<Vec2> v,
                                   std::span<const double> inv_mass, const ContactSolveParams &prm) {
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
-  const int slots = col.band_slots;
-  forEachBandPhase(bandCount(col), [&](int b) {
+  const int slots = col.slots;
+  forEachBandPhase(col.bands(), [&](int b) {
     for (uint32_t k = col.begin[std::size_t(b) * slots]; k < col.begin[std::size_t(b + 1) * slots]; ++k)
       applyImpulse(rp[k], vp, im);
   });
@@ -305,7 +300,7 @@ ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Colouring &c
   const int ranges = static_cast<int>(col.begin.size()) - 1;
   return sweepActiveSet(
       rows.size(), prm, full,
-      [&](bool again) { return partitionActive(again, rp, col, ranges, active_end_, idle_, [&](int c) { return (c + 1) % slots != 0; }); },
+      [&](bool again) { return partitionActive(again, rp, col.begin, ranges, active_end_, idle_, [&](int c) { return (c + 1) % slots != 0; }); },
       [&] { return sweepRanges(rp, col, active_end_.data(), vp, im, w); });
 }
 

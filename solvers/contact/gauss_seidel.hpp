@@ -1,8 +1,8 @@
 #pragma once
-// Projected Gauss-Seidel for frictionless contacts with Newton restitution [MODEL §6].
+// Projected Gauss-Seidel for frictionless contacts with Newton restitution [docs/MODEL.md §6].
 // The Gauss-Seidel solvers behind the common interface (the std::variant ContactSolver of
 // contact_solver.hpp, chosen at scene load, no virtual call per row; Jacobi and APGD are in
-// jacobi_apgd.hpp):
+// jacobi_apgd.hpp). Each names the row layout its solve takes (Layout, core/contact_rows.hpp):
 //  - SequentialGS: the reference, rows in detection order, one thread;
 //  - ColouredGS: rows in colour order; each colour is a parallel loop (its rows share no grain),
 //    the overflow colour runs serially. Work is cut into chunks whose bounds depend only on the
@@ -17,26 +17,11 @@
 #include <utility>
 #include <vector>
 
-#include "engine/contacts.hpp"
+#include "core/contact_rows.hpp"
+#include "core/solve_status.hpp"
 #include "solvers/contact/colour_sweep.hpp"
 
 namespace gg {
-
-struct ContactSolveParams {
-  double tolerance = 1e-4;   // stop when sum|dP| / sum|P| < tolerance (-)
-  int max_sweeps = 2000;     // cap (-)
-  double relaxation = 1.0;   // over-relaxation factor (-)
-  // Coloured and banded GS: between full sweeps, sweep only the rows whose impulse was not zero after
-  // the last full sweep; stop only on a full sweep below the tolerance (the same rule as without it).
-  bool active_set = false;
-};
-
-struct ContactSolveStats {
-  int sweeps = 0;            // sweeps done (-)
-  double residual = 0.0;     // last relative impulse change (-)
-  bool converged = true;     // false: the cap was hit
-  uint64_t row_updates = 0;  // rows visited over all sweeps (-), GS solvers (0 for jacobi, apgd): the cost when sweeps differ in length
-};
 
 // The stopping rule of every contact solver: sum|dP| / sum P (1 when P = 0 and dP != 0).
 inline double relativeChange(double dsum, double psum) {
@@ -56,7 +41,7 @@ inline double normalVelocity(const ContactRow &r, const Vec2 *v) {
 
 // max(x, 0) as one maxsd: x > 0 ? x : +0 (NaN and -0 give +0). GCC 12 compiles the same ternary to a
 // conditional jump, whose outcome flips from sweep to sweep under over-relaxation; those
-// mispredictions were two thirds of a sweep (5.69 -> 1.78 ms on the 160k packing, bench/README.md).
+// mispredictions were two thirds of a sweep (bench/README.md).
 inline double projectNonNegative(double x) {
 #if defined(__SSE2__)
   return _mm_cvtsd_f64(_mm_max_sd(_mm_set_sd(x), _mm_setzero_pd()));
@@ -109,31 +94,31 @@ inline void applyImpulse(const ContactRow &r, Vec2 *v, const double *inv_m) {
 
 class SequentialGS {
  public:
-  ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &colouring, std::span<Vec2> v,
+  using Layout = DetectionOrder;
+  ContactSolveStats solve(std::span<ContactRow> rows, const Layout &layout, std::span<Vec2> v,
                           std::span<const double> inv_mass, const ContactSolveParams &prm);
-  static constexpr bool kNeedsColouring = false;
 };
 
 class ColouredGS {
  public:
+  using Layout = ColourLayout;
   explicit ColouredGS(SweepKernel kernel = bestSweepKernel()) : kernel_(kernel) {}
-  ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &colouring, std::span<Vec2> v,
+  ContactSolveStats solve(std::span<ContactRow> rows, const Layout &colours, std::span<Vec2> v,
                           std::span<const double> inv_mass, const ContactSolveParams &prm);
   // One sweep (no warm start, no stopping test); returns {sum|dP|, sum P}. For benchmarks.
-  std::pair<double, double> sweep(std::span<ContactRow> rows, const Colouring &colouring, std::span<Vec2> v,
+  std::pair<double, double> sweep(std::span<ContactRow> rows, const Layout &colours, std::span<Vec2> v,
                                   std::span<const double> inv_mass, double omega);
-  static constexpr bool kNeedsColouring = true;
   SweepKernel kernel() const { return kernel_; }
 
  private:
   // A sweep over each colour's chunks, chunk k's rows up to chunk_ends[k] (null: whole chunks).
-  std::pair<double, double> sweepRanges(ContactRow *rows, const Colouring &colouring, const uint32_t *ends, Vec2 *v,
+  std::pair<double, double> sweepRanges(ContactRow *rows, const Layout &colours, const uint32_t *ends, Vec2 *v,
                                         const double *inv_m, double omega);
   SweepKernel kernel_;
   std::vector<double> partial_;  // per-chunk partial sums (scratch kept across sweeps)
   std::vector<uint32_t> active_end_;  // active_set: end of each chunk's rows with P != 0
   std::vector<ContactRow> idle_;      // active_set: scratch of the rows set aside
-  Colouring chunks_;                  // active_set: the chunks of the colours as ranges, then the overflow
+  std::vector<uint32_t> chunk_begin_; // active_set: the chunks of the colours as ranges, then the overflow
 };
 
 // Banded coloured Gauss-Seidel: the rows come in horizontal bands, each coloured on its own
@@ -144,16 +129,16 @@ class ColouredGS {
 // are fixed by the rows, sums are merged in band order: bit-identical for any number of workers.
 class BandedGS {
  public:
+  using Layout = BandColourLayout;
   explicit BandedGS(SweepKernel kernel = bestSweepKernel()) : kernel_(kernel) {}
-  ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+  ContactSolveStats solve(std::span<ContactRow> rows, const Layout &bands, std::span<Vec2> v,
                           std::span<const double> inv_mass, const ContactSolveParams &prm);
-  std::pair<double, double> sweep(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+  std::pair<double, double> sweep(std::span<ContactRow> rows, const Layout &bands, std::span<Vec2> v,
                                   std::span<const double> inv_mass, double omega);
-  static constexpr bool kNeedsColouring = true;
   SweepKernel kernel() const { return kernel_; }
 
  private:
-  std::pair<double, double> sweepRanges(ContactRow *rows, const Colouring &bands, const uint32_t *ends, Vec2 *v,
+  std::pair<double, double> sweepRanges(ContactRow *rows, const Layout &bands, const uint32_t *ends, Vec2 *v,
                                         const double *inv_m, double omega);
   SweepKernel kernel_;
   std::vector<double> partial_;
@@ -168,11 +153,11 @@ class BandedGS {
 // one contact per colour). Bands are fixed by the rows, not by the worker count: deterministic.
 class StripGS {
  public:
-  ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+  using Layout = BandLayout;
+  ContactSolveStats solve(std::span<ContactRow> rows, const Layout &bands, std::span<Vec2> v,
                           std::span<const double> inv_mass, const ContactSolveParams &prm);
-  std::pair<double, double> sweep(std::span<ContactRow> rows, const Colouring &bands, std::span<Vec2> v,
+  std::pair<double, double> sweep(std::span<ContactRow> rows, const Layout &bands, std::span<Vec2> v,
                                   std::span<const double> inv_mass, double omega);
-  static constexpr bool kNeedsColouring = false;
 
  private:
   std::vector<double> partial_;

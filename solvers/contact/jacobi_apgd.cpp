@@ -66,7 +66,7 @@ std::array<double, S> chunked(std::size_t n, std::vector<double> &partial, Body 
 
 // ---- relaxed projected Jacobi --------------------------------------------------------------------
 
-ContactSolveStats JacobiSolver::solve(std::span<ContactRow> rows, const Colouring &, std::span<Vec2> v,
+ContactSolveStats JacobiSolver::solve(std::span<ContactRow> rows, const Layout &, std::span<Vec2> v,
                                       std::span<const double> inv_mass, const ContactSolveParams &prm) {
   ContactSolveStats st;
   st.converged = rows.empty();
@@ -122,7 +122,7 @@ ContactSolveStats JacobiSolver::solve(std::span<ContactRow> rows, const Colourin
 
 // ---- APGD ------------------------------------------------------------------------------------------
 
-ContactSolveStats ApgdSolver::solve(std::span<ContactRow> rows, const Colouring &, std::span<Vec2> v,
+ContactSolveStats ApgdSolver::solve(std::span<ContactRow> rows, const Layout &, std::span<Vec2> v,
                                     std::span<const double> inv_mass, const ContactSolveParams &prm) {
   ContactSolveStats st;
   st.converged = rows.empty();

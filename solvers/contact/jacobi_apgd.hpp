@@ -1,6 +1,6 @@
 #pragma once
-// Two whole-vector contact solvers for the solver comparison (issue 5), behind the interface of the
-// Gauss-Seidel solvers [MODEL §6]: every row is updated from the same velocities, then the
+// Two whole-vector contact solvers for the solver comparison (docs/STUDIES.md), behind the interface
+// of the Gauss-Seidel solvers [docs/MODEL.md §6]: every row is updated from the same velocities, then the
 // velocities are rebuilt from the impulses, v = v_free + M^-1 J^T p.
 //  - JacobiSolver: relaxed projected Jacobi with a mass-split step;
 //  - ApgdSolver: Nesterov-accelerated projected gradient (Mazhar, Heyn, Negrut, Tasora, ACM TOG 2015;
@@ -10,12 +10,12 @@
 // a loop over grains that gathers each grain's rows in a fixed order (GrainRows, ascending row
 // index); sums are kept per chunk whose bounds depend only on the loop length and merged in chunk
 // order. No atomics, no scheduling-dependent reduction: bit-identical for any number of workers.
-// Neither needs a colouring (kNeedsColouring = false); rows stay in detection order.
+// Both take the rows in detection order (Layout = DetectionOrder).
 #include <cstdint>
 #include <span>
 #include <vector>
 
-#include "engine/contacts.hpp"
+#include "core/contact_rows.hpp"
 #include "solvers/contact/gauss_seidel.hpp"
 
 namespace gg {
@@ -31,7 +31,7 @@ struct GrainRows {
 };
 
 // Relaxed projected Jacobi, p_r <- max(0, p_r - omega s_r (u_r + bias_r)) for all r at once.
-// Plain Jacobi (s_r = w_inv_r, omega = 1) may diverge [MODEL §6]: a grain with c contacts receives
+// Plain Jacobi (s_r = w_inv_r, omega = 1) may diverge [docs/MODEL.md §6]: a grain with c contacts receives
 // c corrections that each assume they act alone. The step is mass-split instead (Tonge, Benevolenski,
 // Voroshilov, ACM TOG 2012): s_r = 1 / (c_i/m_i + c_j/m_j), c_k the number of rows of grain k (walls
 // count for their grain). By Cauchy-Schwarz on each grain's rows, x^T N x <= sum_r x_r^2 / s_r, so
@@ -40,9 +40,9 @@ struct GrainRows {
 // depend on s or omega.
 class JacobiSolver {
  public:
-  ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &colouring, std::span<Vec2> v,
+  using Layout = DetectionOrder;
+  ContactSolveStats solve(std::span<ContactRow> rows, const Layout &layout, std::span<Vec2> v,
                           std::span<const double> inv_mass, const ContactSolveParams &prm);
-  static constexpr bool kNeedsColouring = false;
 
  private:
   GrainRows csr_;
@@ -65,9 +65,9 @@ class JacobiSolver {
 // not by this number.
 class ApgdSolver {
  public:
-  ContactSolveStats solve(std::span<ContactRow> rows, const Colouring &colouring, std::span<Vec2> v,
+  using Layout = DetectionOrder;
+  ContactSolveStats solve(std::span<ContactRow> rows, const Layout &layout, std::span<Vec2> v,
                           std::span<const double> inv_mass, const ContactSolveParams &prm);
-  static constexpr bool kNeedsColouring = false;
 
  private:
   GrainRows csr_;

@@ -18,16 +18,6 @@
 
 namespace gg {
 
-const char *pressureSolverName(PressureSolverKind kind) {
-  switch (kind) {
-    case PressureSolverKind::Cholmod: return "cholmod";
-    case PressureSolverKind::Umfpack: return "umfpack";
-    case PressureSolverKind::Cg: return "cg";
-    case PressureSolverKind::CgLagged: return "cg-lagged";
-  }
-  return "?";
-}
-
 namespace {
 
 using Vec = Eigen::VectorXd;

@@ -1,5 +1,5 @@
 #pragma once
-// Linear solvers for the implicit pressure step [MODEL §5], behind one interface.
+// Linear solvers for the implicit pressure step [docs/MODEL.md §5], behind one interface.
 //
 // The gas phase assembles A p^{n+1} = b on a fixed 5-point pattern (built and analysed once) and hands
 // the matrix to a PressureSolver chosen once from GasSettings::solver:
@@ -11,14 +11,15 @@
 // With the simplicial factor, cholmod's and cg-lagged's triangular solves run on two workers
 // (subtree_solve.hpp, gas.parallel_solve).
 // The concrete solver is a std::variant inside the pimpl: one dispatch per solve, nothing per entry.
-// Only engine/gas/*.cpp and the tests include this header; GasPhase's public header never sees Eigen.
+// Only engine/gas/*.cpp, the tests and the benchmarks include this header; GasPhase's public header
+// never sees Eigen.
 #include <Eigen/SparseCore>
 #include <cstdint>
 #include <memory>
 #include <vector>
 
-#include "engine/gas/gas_phase.hpp"
-#include "engine/scene.hpp"
+#include "core/scene.hpp"
+#include "core/solve_status.hpp"
 
 namespace gg {
 
@@ -63,7 +64,5 @@ class PressureSolver {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
-
-const char *pressureSolverName(PressureSolverKind kind);
 
 }  // namespace gg

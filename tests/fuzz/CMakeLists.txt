@@ -19,7 +19,7 @@ add_custom_command(OUTPUT ${fuzz_scenes_cpp}
 set_source_files_properties(${fuzz_scenes_cpp} PROPERTIES COMPILE_OPTIONS -Wno-overlength-strings)
 
 add_executable(gasgrain_fuzz_scene fuzz_scene.cpp
-  ${PROJECT_SOURCE_DIR}/engine/io/scene_file.cpp ${PROJECT_SOURCE_DIR}/engine/scene_validate.cpp
+  ${PROJECT_SOURCE_DIR}/io/scene_file.cpp ${PROJECT_SOURCE_DIR}/core/scene_validate.cpp ${PROJECT_SOURCE_DIR}/core/errors.cpp
   ${fuzz_scenes_cpp})
 target_include_directories(gasgrain_fuzz_scene PRIVATE ${PROJECT_SOURCE_DIR})
 get_target_property(toml_includes tomlplusplus::tomlplusplus INTERFACE_INCLUDE_DIRECTORIES)

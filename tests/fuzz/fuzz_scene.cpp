@@ -17,7 +17,7 @@
 #include <string_view>
 #include <vector>
 
-#include "engine/io/scene_file.hpp"
+#include "io/scene_file.hpp"
 #include "engine/world.hpp"
 
 namespace {

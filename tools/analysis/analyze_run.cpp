@@ -558,7 +558,7 @@ AnalyzeResult analyzeRun(const AnalyzeOptions &opt) {
     const auto &bt_col = bt_index >= 0 ? red[std::size_t(bt_index)].cap : CapThickness{kNaN, -1};
     const double bt_x_mm = bt_col.column >= 0 ? grid.x[std::size_t(bt_col.column)] * kMm : kNaN;
     std::string j = "{\n";
-    j += fmt::format("  \"run_dir\": {},\n", jstr(fs::absolute(opt.run_dir).string()));
+    j += fmt::format("  \"run_dir\": {},\n", jstr(opt.run_dir.lexically_normal().string()));
     j += fmt::format("  \"scene\": {},\n", jstr(scene.name));
     j += fmt::format("  \"snapshots\": {},\n  \"t_first_s\": {},\n  \"t_last_s\": {},\n", red.size(), jnum(t_first),
                      jnum(t_last));

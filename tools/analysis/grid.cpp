@@ -1,4 +1,4 @@
-// Grid construction and the cloud-in-cell binning of grain areas (the engine's smoothing, MODEL §4).
+// Grid construction and the cloud-in-cell binning of grain areas (the engine's smoothing, docs/MODEL.md §4).
 #include "tools/analysis/grid.hpp"
 
 #include <algorithm>
@@ -14,11 +14,8 @@ Grid makeGrid(double width, double height, int nx) {
   if (!(width > 0) || !(height > 0) || nx < 2)
     throw std::invalid_argument(fmt::format("makeGrid: width {} m, height {} m, {} nodes", width, height, nx));
   Grid g;
-  g.nx = nx;
-  g.l = width / nx;
-  g.ny = std::max(1, int(std::lround(height / g.l)));
-  g.width = width;
-  g.height = g.ny * g.l;
+  static_cast<GasGrid &>(g) = gasGridFor(CellBox{width, height}, nx);
+  g.ny = std::max(1, g.ny);
   g.x.resize(std::size_t(g.nx));
   g.y.resize(std::size_t(g.ny));
   for (int i = 0; i < g.nx; ++i) g.x[std::size_t(i)] = (i + 0.5) * g.l;
@@ -43,18 +40,11 @@ Field2D binSolidFraction(const GrainsData &grains, const Grid &g) {
   const double inv_l = 1.0 / g.l, inv_area = 1.0 / (g.l * g.l);
   for (std::size_t p = 0; p < grains.size(); ++p) {
     const double a = std::numbers::pi * grains.r[p] * grains.r[p] * inv_area;
-    // Position in node units, measured from node 0: s = x / l - 1/2.
-    const double sx = grains.x[p] * inv_l - 0.5, sy = grains.y[p] * inv_l - 0.5;
-    const double fx0 = std::floor(sx), fy0 = std::floor(sy);
-    const double fx = sx - fx0, fy = sy - fy0;
-    // Ghost nodes (-1 or n) fold onto their mirror node (0 or n-1); grains outside the cell are clamped.
-    const auto clampi = [](double v, int n) { return std::clamp(int(v), 0, n - 1); };
-    const int i0 = clampi(fx0, g.nx), i1 = clampi(fx0 + 1, g.nx);
-    const int j0 = clampi(fy0, g.ny), j1 = clampi(fy0 + 1, g.ny);
-    rho.at(j0, i0) += a * (1 - fx) * (1 - fy);
-    rho.at(j0, i1) += a * fx * (1 - fy);
-    rho.at(j1, i0) += a * (1 - fx) * fy;
-    rho.at(j1, i1) += a * fx * fy;
+    const CicStencil st = cicStencil({grains.x[p], grains.y[p]}, g, inv_l);
+    rho.at(st.j0, st.i0) += a * (1 - st.fx) * (1 - st.fy);
+    rho.at(st.j0, st.i0 + 1) += a * st.fx * (1 - st.fy);
+    rho.at(st.j0 + 1, st.i0) += a * (1 - st.fx) * st.fy;
+    rho.at(st.j0 + 1, st.i0 + 1) += a * st.fx * st.fy;
   }
   return rho;
 }

@@ -1,18 +1,17 @@
 #pragma once
 // The analysis grid and the solid fraction from grains, for snapshots that carry no /fields (dry runs,
-// tests). The smoothing is the engine's [MODEL §4]: cell-centred nodes x_i = (i + 1/2) l, bilinear
-// (cloud-in-cell) weights of the disc area, ghost weights folded back onto the mirror node at the walls,
-// so that sum_k rho2_k l^2 = sum_i pi R_i^2 exactly.
+// tests). Grid and weights are the engine's (core/gas_grid.hpp, docs/MODEL.md §4): cell-centred nodes
+// x_i = (i + 1/2) l, bilinear (cloud-in-cell) weights of the disc area, walls folded back, so that
+// sum_k rho2_k l^2 = sum_i pi R_i^2 to round-off.
 #include <vector>
 
+#include "core/gas_grid.hpp"
 #include "tools/analysis/snapshot_io.hpp"
 
 namespace gg::analysis {
 
-struct Grid {
-  int nx = 0, ny = 0;
-  double l = 0;                // lattice constant (m)
-  double width = 0, height = 0;  // cell (m); height is ny * l, the grid's own top
+// The engine's grid (width and height are the cell's) with its node coordinates.
+struct Grid : GasGrid {
   std::vector<double> x, y;    // node coordinates (m)
 };
 

@@ -14,10 +14,12 @@
 #include <string>
 #include <vector>
 
-#include "engine/workers.hpp"
-#include "engine/io/atomic_file.hpp"
-#include "engine/io/packing_file.hpp"
-#include "engine/io/scene_file.hpp"
+#include "core/hash.hpp"
+#include "core/workers.hpp"
+#include "io/atomic_file.hpp"
+#include "io/packing_file.hpp"
+#include "tools/driver/initial_grains.hpp"
+#include "io/scene_file.hpp"
 #include "engine/world.hpp"
 #include "tools/gasgrain/commands.hpp"
 
@@ -91,7 +93,7 @@ int packCommandIn(const PackArgs &a) {
                                scene.name, scene.grains.count, scene.cell.width, scene.cell.height,
                                scene.rain.rest_speed, scene.rain.max_time)
                 << std::flush;
-    MadePacking made = makePacking(scene, fnv1a64(sceneTextForHash(a.scene, a.sets)), progress);
+    MadePacking made = makePacking(scene, fnv1a(sceneTextForHash(a.scene, a.sets)), progress);
     if (shown) std::cerr << "\r\033[K";
     if (out.has_parent_path()) std::filesystem::create_directories(out.parent_path());
     savePacking(out, made.packing);

@@ -18,12 +18,13 @@
 #include <string>
 #include <vector>
 
-#include "engine/workers.hpp"
-#include "engine/io/checkpoint.hpp"
-#include "engine/io/packing_file.hpp"
-#include "engine/io/run_dir.hpp"
-#include "engine/io/run_driver.hpp"
-#include "engine/io/scene_file.hpp"
+#include "core/workers.hpp"
+#include "io/checkpoint.hpp"
+#include "io/packing_file.hpp"
+#include "tools/driver/initial_grains.hpp"
+#include "io/run_dir.hpp"
+#include "tools/driver/run_driver.hpp"
+#include "io/scene_file.hpp"
 #include "engine/world.hpp"
 #include "tools/gasgrain/commands.hpp"
 

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/io/scene_file.hpp"
+#include "io/scene_file.hpp"
 #include "engine/world.hpp"
 #include "tools/gasgrain/commands.hpp"
 

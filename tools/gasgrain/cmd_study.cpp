@@ -19,9 +19,9 @@
 #include <string>
 #include <vector>
 
-#include "engine/io/atomic_file.hpp"
-#include "engine/io/run_dir.hpp"
-#include "engine/io/scene_file.hpp"
+#include "io/atomic_file.hpp"
+#include "io/run_dir.hpp"
+#include "io/scene_file.hpp"
 #include "engine/world.hpp"
 #include "tools/analysis/analyze_run.hpp"
 #include "tools/gasgrain/commands.hpp"

@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <stdexcept>
 
-#include "engine/io/scene_file.hpp"
+#include "io/scene_file.hpp"
 
 namespace gg::study {
 

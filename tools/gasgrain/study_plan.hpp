@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/scene.hpp"
+#include "core/scene.hpp"
 
 namespace gg::study {
 

@@ -10,7 +10,7 @@
 #include <iosfwd>
 #include <string>
 
-#include "engine/scene.hpp"
+#include "core/scene.hpp"
 #include "tools/gasgrain/study_json.hpp"
 
 namespace gg::study {

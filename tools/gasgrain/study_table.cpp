@@ -11,7 +11,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "engine/io/atomic_file.hpp"
+#include "io/atomic_file.hpp"
 #include "engine/world.hpp"
 #include "tools/gasgrain/study_json.hpp"
 #include "tools/gasgrain/study_runner.hpp"

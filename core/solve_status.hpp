@@ -1,0 +1,31 @@
+#pragma once
+// What a solver is asked for and what it reports, shared by the solvers and the engine.
+#include <cstdint>
+#include <string>
+
+namespace gg {
+
+struct ContactSolveParams {
+  double tolerance = 1e-4;   // stop when sum|dP| / sum|P| < tolerance (-)
+  int max_sweeps = 2000;     // cap (-)
+  double relaxation = 1.0;   // over-relaxation factor (-)
+  // Coloured and banded GS: between full sweeps, sweep only the rows whose impulse was not zero after
+  // the last full sweep; stop only on a full sweep below the tolerance (the same rule as without it).
+  bool active_set = false;
+};
+
+struct ContactSolveStats {
+  int sweeps = 0;            // sweeps done (-)
+  double residual = 0.0;     // last relative impulse change (-)
+  bool converged = true;     // false: the cap was hit
+  uint64_t row_updates = 0;  // rows visited over all sweeps (-), GS solvers (0 for jacobi, apgd): the cost when sweeps differ in length
+};
+
+struct PressureSolveStatus {
+  bool ok = true;           // false: the solve failed or did not converge
+  int iterations = 0;       // solver iterations (1 for a direct solve) (-)
+  double residual = 0.0;    // relative residual |b - A p| / |b| (-)
+  std::string message;      // what went wrong, when !ok
+};
+
+}  // namespace gg
