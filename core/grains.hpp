@@ -14,7 +14,7 @@ struct Grains {
   std::vector<Vec2> x;            // centre position (m)
   std::vector<Vec2> v;            // velocity (m/s)
   std::vector<double> radius;     // (m)
-  std::vector<double> inv_mass;   // 1/m_i (1/kg); m_i = density * (pi/6) d^3, the sphere [MODEL §1]
+  std::vector<double> inv_mass;   // 1/m_i (1/kg); m_i = density * (pi/6) d^3, the sphere [docs/MODEL.md §1]
   std::vector<int32_t> label;     // passive label (banded runs), -1 = none
   std::vector<uint32_t> id;       // stable identity: index in the input; survives spatial reordering
   double density = 1050.0;        // grain material density rho_g (kg/m^3), the same for all grains

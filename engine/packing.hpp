@@ -1,5 +1,5 @@
 #pragma once
-// Packing generation [MODEL §8]: build the initial grains of a packing scene (rain or geometric
+// Packing generation [docs/MODEL.md §8]: build the initial grains of a packing scene (rain or geometric
 // deposition), then run dry contact dynamics until all grains are released and at rest.
 #include <functional>
 

@@ -8,3 +8,14 @@ target_compile_definitions(gasgrain_tests PRIVATE GASGRAIN_SOURCE_DIR="${PROJECT
 add_dependencies(gasgrain_tests gasgrain)
 include(GoogleTest)
 gtest_discover_tests(gasgrain_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The layers of ARCHITECTURE.md, checked on the includes: the tree passes, and a wrong include (the
+# contact solver including the World) is refused — the check can fail.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME Layers.IncludesFollowTheLayers
+  COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/tools/check-layers --root ${PROJECT_SOURCE_DIR})
+add_test(NAME Layers.WrongIncludeIsRefused
+  COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/tools/check-layers --root ${PROJECT_SOURCE_DIR}
+          --inject solvers/contact/gauss_seidel.hpp:engine/world.hpp)
+set_tests_properties(Layers.WrongIncludeIsRefused PROPERTIES
+  PASS_REGULAR_EXPRESSION "solvers may not include engine/world.hpp \\(engine\\)")

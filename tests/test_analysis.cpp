@@ -1,4 +1,4 @@
-// The analysis on synthetic data with known answers [MODEL §9]: spectra and their moments, the interface
+// The analysis on synthetic data with known answers [docs/MODEL.md §9]: spectra and their moments, the interface
 // scan, growth rates, box averages, breakthrough, the grain binning and n(r).
 #include <gtest/gtest.h>
 

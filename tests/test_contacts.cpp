@@ -1,4 +1,4 @@
-// Contact dynamics against exact results of the scheme [MODEL §6, §10].
+// Contact dynamics against exact results of the scheme [docs/MODEL.md §6, §10].
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>

@@ -1,4 +1,4 @@
-// Gas phase, pressure step [MODEL §5, §10]: decay of cosine modes at the analytic rate with first
+// Gas phase, pressure step [docs/MODEL.md §5, §10]: decay of cosine modes at the analytic rate with first
 // order in h, open walls, gas-mass conservation with frozen grains, uniform fields stay uniform, the
 // four solvers agree, large steps stay bounded, solver failures are reported.
 #include <gtest/gtest.h>
@@ -404,7 +404,7 @@ TEST(GasPressure, IterationTriggeredRefreshRenewsTheLaggedFactor) {
   EXPECT_LT(relDiff(on.p, off.p), 1e-9);  // as for the guess orders above
 }
 
-// The discrete equation of MODEL §5 written row by row, independently of the column-wise assembly:
+// The discrete equation of docs/MODEL.md §5 written row by row, independently of the column-wise assembly:
 // returns max_c |residual_c| / max_c |capacity term scale|, for p^n -> p^{n+1}.
 double stepResidual(const GasPhase &gas, const GasSettings &s, const std::vector<double> &pn,
                     std::span<const double> p1, double h, bool implicit_upwind) {

@@ -1,4 +1,4 @@
-// Gas phase, grid side [MODEL §3, §4, §10]: smoothing conserves area (also at walls and corners), the
+// Gas phase, grid side [docs/MODEL.md §3, §4, §10]: smoothing conserves area (also at walls and corners), the
 // cutoffs and averages, determinism across worker counts, and the pressure force back on the grains.
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>

@@ -1,4 +1,4 @@
-// The gas phase inside the composed step [MODEL §7]: the stages appear only with gas on, a dry world
+// The gas phase inside the composed step [docs/MODEL.md §7]: the stages appear only with gas on, a dry world
 // holds no grid, and the coupled step behaves physically (a column over an air gap falls slower than
 // without gas while compressing the gap).
 #include <gtest/gtest.h>
@@ -47,7 +47,7 @@ TEST(GasWorld, ColumnOverAirGapFallsSlowerThanDry) {
   // 3 ms of the flipped-column situation: the grains above the gap start falling; the gas in the gap
   // is compressed (p_bottom > 0), and the pressure gradient through the column holds it back, so
   // its mean velocity stays well below the dry free fall g t. The gas mass drifts only through the
-  // moving grains (MODEL §10: reported, small).
+  // moving grains (docs/MODEL.md §10: reported, small).
   const Scene wet = columnScene(true), dry = columnScene(false);
   World w = makeWorld(wet, columnOverGap(wet.cell, 2e-3));
   World d = makeWorld(dry, columnOverGap(dry.cell, 2e-3));

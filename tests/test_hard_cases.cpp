@@ -1,4 +1,4 @@
-// Stability suite [issue 6 §1]: named hard scenes (scenes/hard-*.toml), each a test with a
+// Stability suite: named hard scenes (scenes/hard-*.toml), each a test with a
 // quantitative pass condition that could fail, each printing its measured figures in a line
 // "hard case NAME: ...". docs/HARD_CASES.md is the table of these cases and of the bad inputs tried.
 #include <fmt/format.h>
@@ -189,7 +189,7 @@ TEST(HardCases, TallPileHoldsWithoutCreep) {
 // ---- e = 1 --------------------------------------------------------------------------------------
 
 TEST(HardCases, ElasticDenseBoxNeverGainsEnergy) {
-  // Both activation rules of MODEL §6: predictive (the default) and g + gamma h u <= 0.
+  // Both activation rules of docs/MODEL.md §6: predictive (the default) and g + gamma h u <= 0.
   for (bool predictive : {true, false}) {
     Scene s = loadScene("hard-elastic");
     s.contacts.predictive = predictive;
@@ -294,7 +294,7 @@ TEST(HardCases, PolydisperseHeavyDepositStaysBounded) {
   EXPECT_EQ(log.inconsistent, 0);
   EXPECT_EQ(log.pressure_failures, 0);
   EXPECT_LT(max_rel, 1e-2);   // while it compacts: impacts within 1 % of the smaller grain
-  EXPECT_LT(late_rel, 1e-3);  // settled: MODEL §10's static bound, of the smaller grain
+  EXPECT_LT(late_rel, 1e-3);  // settled: docs/MODEL.md §10's static bound, of the smaller grain
 }
 
 // Big heavy grains on the floor with small grains wedged exactly into every pocket (both corners and
@@ -696,7 +696,7 @@ TEST(HardCases, NonConvergedPressureSolveIsReportedAndObeysStopOnFailure) {
       << stop.sum.stop_reason;
 }
 
-// A time step far beyond MODEL §6's 2-4 % of d per step fails no solver; the driver says so.
+// A time step far beyond docs/MODEL.md §6's 2-4 % of d per step fails no solver; the driver says so.
 TEST(HardCases, TooLargeTimeStepIsWarnedAbout) {
   Scene s = starvedScene();
   const DriverRun usual = runDriver(s, "h_usual");

@@ -565,7 +565,7 @@ TEST(SceneBuiltin, PackingScenesMatchThePaper) {
   EXPECT_EQ(paper.grains.d_max, 154e-6);
   EXPECT_EQ(paper.grains.density, 1050.0);
   EXPECT_EQ(paper.grains.source, GrainSource::Deposit);
-  EXPECT_NEAR(expectedColumn(paper), 53e-3, 1e-3);  // MODEL §8: 52-54 mm
+  EXPECT_NEAR(expectedColumn(paper), 53e-3, 1e-3);  // docs/MODEL.md §8: 52-54 mm
   for (const char *small : {"pack-small", "pack-bands-small"}) EXPECT_NEAR(expectedColumn(loadScene(small)), 13e-3, 0.5e-3) << small;
   EXPECT_NEAR(expectedColumn(loadScene("pack-bands")), 53e-3, 1e-3);
   const Scene bands = loadScene("pack-bands");
@@ -765,7 +765,7 @@ TEST(SceneFile, TextFieldsMustBeValidUtf8) {
 }
 
 namespace {
-// Prints the message of each kind of bad input (the table of issue 6 §4 reads from this output) and
+// Prints the message of each kind of bad input (docs/HARD_CASES.md's table of bad inputs reads from this output) and
 // checks each starts with its origin and names its field.
 TEST(SceneFile, ErrorMessagesNameOriginFieldValueAndAllowed) {
   struct Bad {

@@ -1,4 +1,4 @@
-// The gas phase [MODEL §2-§5, §7]: grid, smoothing, the implicit pressure step, the pressure force.
+// The gas phase [docs/MODEL.md §2-§5, §7]: grid, smoothing, the implicit pressure step, the pressure force.
 //
 // Grid: nodes_across nodes over the width W, l = W / nodes_across, ny = round(H / l) rows. When H / l
 // is not an integer the grid keeps l (square cells) and covers ny l instead of H (paper: 68 mm /

@@ -1,5 +1,5 @@
 #pragma once
-// The gas phase [MODEL §2-§5]: grid, smoothing of grains onto it, the implicit pressure step and the
+// The gas phase [docs/MODEL.md §2-§5]: grid, smoothing of grains onto it, the implicit pressure step and the
 // pressure force back on the grains. Exists only when the scene enables gas: a dry World holds no
 // GasPhase, so no grid is allocated and no pressure code runs. Eigen/SuiteSparse stay behind the pimpl.
 #include <cstdint>

@@ -1,5 +1,5 @@
 #pragma once
-// Finite-volume assembly of the pressure step [MODEL §5] for p = P - P0 on the cell-centred grid,
+// Finite-volume assembly of the pressure step [docs/MODEL.md §5] for p = P - P0 on the cell-centred grid,
 // each equation multiplied by the cell area l^2:
 //
 //   (phi_c l^2/h)(p_c^{n+1} - p_c^n) = sum_f K_f [theta (p_nb - p_c)^{n+1} + (1-theta)(p_nb - p_c)^n]

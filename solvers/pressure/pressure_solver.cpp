@@ -1,4 +1,4 @@
-// Pressure solvers [MODEL §5]: CHOLMOD, UMFPACK, CG and CG preconditioned by a lagged CHOLMOD factor.
+// Pressure solvers [docs/MODEL.md §5]: CHOLMOD, UMFPACK, CG and CG preconditioned by a lagged CHOLMOD factor.
 // Lifecycle as Eigen documents it: analyzePattern once, factorize when values change, solve, check
 // info(). All work vectors are sized at analyze(); a solve allocates nothing of ours (CHOLMOD's solve
 // reuses its workspaces through cholmod_solve2; Eigen's CG keeps four internal vectors per call and

@@ -1,5 +1,5 @@
 #pragma once
-// The two triangular solves of a simplicial LDL^T factor on two workers [MODEL §5].
+// The two triangular solves of a simplicial LDL^T factor on two workers [docs/MODEL.md §5].
 //
 // CHOLMOD's simplicial solve is one serial loop whose steps wait on each other (latency, not
 // bandwidth: a single-precision copy of L was not faster, bench/README.md). With a nested-dissection

@@ -1,5 +1,5 @@
 #pragma once
-// Growth rates of Fourier modes and the dissipation model [MODEL §9].
+// Growth rates of Fourier modes and the dissipation model [docs/MODEL.md §9].
 #include <span>
 #include <vector>
 

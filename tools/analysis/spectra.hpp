@@ -1,5 +1,5 @@
 #pragma once
-// Fourier analysis of the solid fraction and of the interface [MODEL §9].
+// Fourier analysis of the solid fraction and of the interface [docs/MODEL.md §9].
 //
 // Conventions (docs/ANALYSIS.md):
 //  - wave numbers k_n = n / W in cm^-1, without 2 pi, n = 1 ... N/2 (k = 0 excluded);
@@ -68,7 +68,7 @@ struct SpectralMoments {
 // NaN moments when the power is zero everywhere.
 SpectralMoments spectralMoments(std::span<const double> k, std::span<const double> power);
 
-// Interface by the top-down scan of each grid column [MODEL §9]. In column i the scan starts at the top
+// Interface by the top-down scan of each grid column [docs/MODEL.md §9]. In column i the scan starts at the top
 // row, passes any dilute rows above the material, enters the dense material at the first node with
 // rho2 >= threshold (y_enter) and stops at the first node below it with rho2 < threshold: its y is h.
 // A column with no dense node (dilute from top to bottom) has h = y of the top row and y_enter = NaN; a

@@ -169,12 +169,12 @@ bool RunDriver::advance() {
   }
 
   bool stop = false;
-  // MODEL §6: a grain should move <= 2-4 % of d per step; well beyond that the contact and
+  // docs/MODEL.md §6: a grain should move <= 2-4 % of d per step; well beyond that the contact and
   // coupling errors grow without any solver failing, so say so (no stop: the results may still do).
   if (prof.max_displacement > kLargeStepFraction * w_.d_mean) {
     warn(*large_step_reporter_,
          fmt::format(": the fastest grain moved {:.3g} m = {:.1f} % of the mean diameter in one step "
-                     "(h = {:.3g} s; MODEL §6 asks for <= 2-4 %, lower time.h)",
+                     "(h = {:.3g} s; docs/MODEL.md §6 asks for <= 2-4 %, lower time.h)",
                      prof.max_displacement, 100.0 * prof.max_displacement / w_.d_mean, w_.scene.time.h));
   }
   if (!prof.contacts_converged) {
