@@ -81,7 +81,9 @@ struct ContactSettings {
   bool enabled = true;
   double restitution = 0.5;       // Newton normal restitution e (-), 0 <= e <= 1
   double tolerance = 1e-4;        // relative impulse change sum|dP| / sum|P| to stop (-)
-  int max_sweeps = 2000;          // sweep cap; reaching it is reported, never silent (-)
+  // Sweep cap (-); reaching it is reported, never silent. It only catches a solve that does not
+  // converge: the cold first steps after a flip, with no warm start, need a few thousand sweeps.
+  int max_sweeps = 10000;
   ContactSolverKind solver = ContactSolverKind::Coloured;
   // Over-relaxation factor of the projected GS update (-), 0 < w < 2; the fixed point does not
   // depend on it (measured cost against w: docs/STUDIES.md). jacobi: the factor on the mass-split

@@ -73,7 +73,8 @@ void colourContacts(std::vector<ContactRow> &rows, std::size_t n_grains, int max
 // place of the band's detection-order range. Bands of a parity are coloured in parallel.
 void colourBands(std::vector<ContactRow> &rows, std::span<const uint32_t> strip_begin, int bands, std::size_t n_grains,
                  int max_colours, BandColourLayout &layout, std::vector<ContactRow> &scratch);
-// Orders grains along the cells (row-major cell index, then y, x): neighbours sit close in memory.
+// Orders grains by cell (row-major cell index; within a cell, by old index): neighbours sit close in
+// memory.
 std::vector<uint32_t> spatialOrder(const Grains &g, const CellBox &box, double side);
 
 }  // namespace gg

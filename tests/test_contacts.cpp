@@ -554,3 +554,26 @@ TEST(Contacts, WholeVectorSolversAreBitIdenticalFor1And2Workers) {
 
 }  // namespace
 }  // namespace gg
+
+namespace gg {
+namespace {
+// The presets that promise assertions (release, asan-ubsan, tsan) have them: a solver handed a
+// layout that is not the one of its rows stops on an assertion instead of sweeping past the rows.
+TEST(Contacts, SolverStopsOnALayoutOfOtherRows) {
+#ifdef NDEBUG
+  GTEST_SKIP() << "built with NDEBUG: no assertions";
+#else
+  ::testing::FLAGS_gtest_death_test_style = "threadsafe";
+  std::vector<ContactRow> rows = {{0, 1, 1.0f, 0.0f, 1e-9f, -1e-3f, 0.0}};
+  std::vector<Vec2> v(2);
+  const std::vector<double> inv_mass(2, 1e9);
+  ColourLayout stale;
+  stale.begin = {0, 0, 0};  // the layout of no rows
+  EXPECT_DEATH(ColouredGS().solve(rows, stale, v, inv_mass, ContactSolveParams{}), "colour layout");
+  BandLayout bands;
+  bands.begin = {0, 2};
+  EXPECT_DEATH(StripGS().solve(rows, bands, v, inv_mass, ContactSolveParams{}), "band layout");
+#endif
+}
+}  // namespace
+}  // namespace gg

@@ -5,6 +5,7 @@
 #include <tbb/partitioner.h>
 
 #include <algorithm>
+#include <cassert>
 #include <span>
 
 namespace gg {
@@ -187,6 +188,8 @@ std::pair<double, double> ColouredGS::sweep(std::span<ContactRow> rows, const Co
 
 ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const ColourLayout &col, std::span<Vec2> v,
                                     std::span<const double> inv_mass, const ContactSolveParams &prm) {
+  assert(col.begin.size() >= 2 && col.begin.front() == 0 && col.begin.back() == rows.size() &&
+         "the colour layout must be the one of these rows");
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
@@ -253,6 +256,8 @@ std::pair<double, double> StripGS::sweep(std::span<ContactRow> rows, const Layou
 
 ContactSolveStats StripGS::solve(std::span<ContactRow> rows, const Layout &bands, std::span<Vec2> v,
                                  std::span<const double> inv_mass, const ContactSolveParams &prm) {
+  assert(bands.begin.size() >= 2 && bands.begin.front() == 0 && bands.begin.back() == rows.size() &&
+         "the band layout must be the one of these rows");
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();
@@ -286,6 +291,8 @@ std::pair<double, double> BandedGS::sweepRanges(ContactRow *rp, const Layout &co
 
 ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Layout &col, std::span<Vec2> v,
                                   std::span<const double> inv_mass, const ContactSolveParams &prm) {
+  assert(col.slots > 0 && (col.begin.size() - 1) % col.slots == 0 && col.begin.back() == rows.size() &&
+         "the band-colour layout must be the one of these rows");
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   ContactRow *rp = rows.data();

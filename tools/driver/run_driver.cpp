@@ -178,8 +178,10 @@ bool RunDriver::advance() {
                      prof.max_displacement, 100.0 * prof.max_displacement / w_.d_mean, w_.scene.time.h));
   }
   if (!prof.contacts_converged) {
-    warn(*cap_reporter_, fmt::format(" ({} sweeps, residual {:.3g} > tolerance {:.3g})", prof.sweeps, prof.residual,
-                                     w_.scene.contacts.tolerance));
+    warn(*cap_reporter_, fmt::format(" ({} sweeps, residual {:.3g} > tolerance {:.3g}); the step goes on with the "
+                                     "impulses of the last sweep: raise contacts.max_sweeps, or set "
+                                     "contacts.stop_on_cap = true to stop there",
+                                     prof.sweeps, prof.residual, w_.scene.contacts.tolerance));
     if (w_.scene.contacts.stop_on_cap && !stop) {
       stop = true;
       end(RunEnd::StoppedOnCap, fmt::format("the contact solve hit the sweep cap at step {}, t = {:.9g} s, and "
