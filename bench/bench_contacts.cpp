@@ -38,6 +38,7 @@
 #include <vector>
 
 #include "bench/bench_common.hpp"
+#include "solvers/contact/contact_error.hpp"
 #include "engine/setup.hpp"
 #include "solvers/contact/contact_solver.hpp"
 
@@ -327,6 +328,13 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   state.counters["sweeps"] = sweeps / n;
   state.counters["row_updates"] = row_updates / n;
   state.counters["converged"] = converged ? 1 : 0;
+  // The last solve's contact error (docs/MODEL.md §6.4), in m/s and in units of g h.
+  const ContactError e = contactError(rows, v);
+  const Scene &sc = f->world.scene;
+  const double gh = sc.gravity.g * sc.time.h;
+  state.counters["contact_error_max"] = e.max_abs;
+  state.counters["contact_error_rms"] = e.rms;
+  if (gh > 0) state.counters["contact_error_max_gh"] = e.max_abs / gh;
   state.counters["residual"] = st.residual;
   state.counters["tolerance"] = f->solve.tolerance;
   state.counters["omega"] = f->solve.relaxation;

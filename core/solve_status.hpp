@@ -21,6 +21,16 @@ struct ContactSolveStats {
   uint64_t row_updates = 0;  // rows visited over all sweeps (-), GS solvers (0 for jacobi, apgd): the cost when sweeps differ in length
 };
 
+// How far the rows' impulses and velocities are from solving the contact law, in velocity units
+// (docs/MODEL.md §6.4): per row the natural-map residual r_k = min(u_k + b_k, W_kk p_k), u_k the
+// row's normal velocity, b_k its bias, W_kk = 1/m_i + 1/m_j; r_k = 0 exactly when
+// 0 <= p_k _|_ u_k + b_k >= 0. It means the same in a falling column and in a loaded heap, where
+// the relative impulse change does not.
+struct ContactError {
+  double max_abs = 0.0;  // max_k |r_k| (m/s)
+  double rms = 0.0;      // sqrt(mean_k r_k^2) (m/s); 0 without rows
+};
+
 struct PressureSolveStatus {
   bool ok = true;           // false: the solve failed or did not converge
   int iterations = 0;       // solver iterations (1 for a direct solve) (-)

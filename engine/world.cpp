@@ -7,6 +7,7 @@
 
 #include "core/hash.hpp"
 #include "engine/setup.hpp"
+#include "solvers/contact/contact_error.hpp"
 
 namespace gg {
 
@@ -57,6 +58,7 @@ Observables observe(const World &w) {
     worst = std::max(worst, -gap);
   }
   o.max_overlap = worst;
+  o.contact_error = contactError(w.contacts.rows, g.v);
   if (w.gas) {
     o.p_bottom = w.gas->pBottom();
     o.p_top = w.gas->pTop();

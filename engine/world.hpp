@@ -109,6 +109,7 @@ struct Observables {
   double kinetic_energy = 0;    // sum m v^2 / 2 (J)
   double mean_vy = 0;           // grain-averaged vertical velocity (m/s)
   double max_overlap = 0;       // largest overlap over the rows, >= 0 (m)
+  ContactError contact_error;   // of the last step's rows at v^{n+1} (m/s): docs/MODEL.md §6.4
   double max_speed = 0;         // (m/s)
   double p_bottom = 0, p_top = 0;  // (Pa), gas only
   double gas_mass = 0;          // integral phi P dA (Pa m^2), gas only

@@ -42,7 +42,7 @@ TEST(Cli, TinyRunWritesEveryOutput) {
   // series.csv: the documented header, then one row per 1 ms (t = 0, 1, 2 ms).
   const std::string csv = slurp(run / "series.csv");
   ASSERT_EQ(csv.rfind(seriesHeader(false), 0), 0u) << csv;
-  EXPECT_NE(csv.find("\nt,step,n_grains,n_contacts,sweeps,residual,kinetic_energy,mean_vy,max_overlap\n"), std::string::npos);
+  EXPECT_NE(csv.find("\nt,step,n_grains,n_contacts,sweeps,residual,kinetic_energy,mean_vy,max_overlap,contact_error_max,contact_error_rms\n"), std::string::npos);
   std::istringstream rows(csv.substr(seriesHeader(false).size()));
   int n = 0;
   for (std::string l; std::getline(rows, l); ++n) EXPECT_EQ(std::count(l.begin(), l.end(), ','), 8) << l;

@@ -10,6 +10,7 @@
 #include "engine/setup.hpp"
 #include "core/workers.hpp"
 #include "engine/world.hpp"
+#include "solvers/contact/contact_error.hpp"
 
 namespace gg {
 namespace {
@@ -574,6 +575,56 @@ TEST(Contacts, SolverStopsOnALayoutOfOtherRows) {
   bands.begin = {0, 2};
   EXPECT_DEATH(StripGS().solve(rows, bands, v, inv_mass, ContactSolveParams{}), "band layout");
 #endif
+}
+}  // namespace
+}  // namespace gg
+
+namespace gg {
+namespace {
+// The contact error [docs/MODEL.md §6.4] of one disc of mass m resting on the floor with e = 0: the
+// free velocity is -g h. At p = 0 the row's u + b = -g h and the error is g h; at the solution
+// p = m g h, u = 0 and it vanishes; at twice that p the disc leaves at g h, which it need not: g h
+// again. Then on the settling heap, the error falls with the tolerance and is the same for 1 and 3
+// workers.
+TEST(ContactError, AnalyticDiscOnTheFloorAndTheHeap) {
+  const double g = 9.81, h = 1e-5, m = 2e-9, gh = g * h;
+  const double w_inv = static_cast<float>(m);  // the row stores 1/W as a float
+  std::vector<ContactRow> rows = {{0, kWallBottom, 0.0f, -1.0f, static_cast<float>(m), 0.0f, 0.0}};
+  std::vector<Vec2> v = {{0.0, -gh}};
+  EXPECT_NEAR(contactError(rows, v).max_abs, gh, 1e-12 * gh);
+  rows[0].p = w_inv * gh;
+  v[0].y = 0.0;
+  const ContactError solved = contactError(rows, v);
+  EXPECT_LT(solved.max_abs, 1e-12 * gh);
+  EXPECT_LT(solved.rms, 1e-12 * gh);
+  rows[0].p = 2 * w_inv * gh;
+  v[0].y = gh;
+  EXPECT_NEAR(contactError(rows, v).max_abs, gh, 1e-9 * gh);
+
+  const World heap = settlingHeap();
+  const ContactState &c = heap.contacts;
+  const ColourLayout &col = std::get<ColourLayout>(c.layout);
+  double last = INFINITY;
+  for (double tol : {1e-2, 1e-4, 1e-6, 1e-9}) {
+    std::vector<ContactRow> rs = c.rows;
+    for (ContactRow &r : rs) r.p = 0;
+    std::vector<Vec2> vs = heap.grains.v;
+    for (Vec2 &u : vs) u.y -= gh;
+    ContactSolveParams prm;
+    prm.tolerance = tol;
+    prm.max_sweeps = 100000;
+    prm.relaxation = 1.0;
+    const ContactSolveStats st = ColouredGS().solve(rs, col, vs, heap.grains.inv_mass, prm);
+    const ContactError e1 = withWorkers(1, [&] { return contactError(rs, vs); });
+    const ContactError e3 = withWorkers(3, [&] { return contactError(rs, vs); });
+    std::printf("heap, %zu rows, tolerance %.0e: %d sweeps, contact error max %.3e m/s = %.3e g h, rms %.3e m/s\n",
+                rs.size(), tol, st.sweeps, e1.max_abs, e1.max_abs / gh, e1.rms);
+    EXPECT_TRUE(st.converged);
+    EXPECT_EQ(std::memcmp(&e1, &e3, sizeof e1), 0) << "the error must not depend on the worker count";
+    EXPECT_LT(e1.max_abs, last) << "tolerance " << tol;
+    last = e1.max_abs;
+  }
+  EXPECT_LT(last, 1e-6 * gh);
 }
 }  // namespace
 }  // namespace gg

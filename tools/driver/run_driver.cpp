@@ -11,6 +11,7 @@
 #include "io/png_frame.hpp"
 #include "io/scene_file.hpp"
 #include "io/series.hpp"
+#include "solvers/contact/contact_error.hpp"
 
 namespace gg {
 
@@ -322,6 +323,14 @@ std::string RunDriver::summaryText() const {
   };
   out += fmt::format("gasgrain:   contact solves at the sweep cap ({} sweeps): {}\n", w_.scene.contacts.max_sweeps,
                      incidents(s.sweep_cap));
+  if (w_.scene.contacts.enabled && !w_.contacts.rows.empty()) {
+    // In units of g h, the velocity one step of gravity adds: what the error compares with.
+    const ContactError e = contactError(w_.contacts.rows, w_.grains.v);
+    const double gh = w_.scene.gravity.enabled ? w_.scene.gravity.g * w_.scene.time.h : 0.0;
+    const std::string rel = gh > 0 ? fmt::format(" = {:.3g} g h", e.max_abs / gh) : std::string();
+    out += fmt::format("gasgrain:   contact error of the last step: max {:.3g} m/s{}, rms {:.3g} m/s (docs/MODEL.md §6.4)\n",
+                       e.max_abs, rel, e.rms);
+  }
   if (const ContactSettings &cs = w_.scene.contacts; cs.adaptive_relaxation) {
     const RelaxationControl &r = w_.contacts.relax;
     out += fmt::format("gasgrain:   adaptive relaxation: w {:.4g} now, {:.4g} to {:.4g} used, {} moves{}\n",
