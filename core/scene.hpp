@@ -77,10 +77,19 @@ struct WallSettings {
   bool enabled = true;            // the four walls of the closed cell
 };
 
+// When a contact solve stops (docs/MODEL.md §6.4).
+enum class ContactStopRule {
+  ImpulseChange,  // the relative impulse change sum|dP| / sum|P| of a sweep below contacts.tolerance
+  ContactError,   // the contact error max_k |min(u_k + b_k, W_kk p_k)| below contacts.error_tolerance
+};
+
 struct ContactSettings {
   bool enabled = true;
   double restitution = 0.5;       // Newton normal restitution e (-), 0 <= e <= 1
   double tolerance = 1e-4;        // relative impulse change sum|dP| / sum|P| to stop (-)
+  ContactStopRule stop_rule = ContactStopRule::ImpulseChange;
+  // contact-error: stop when the contact error is below this (m/s); g h = 9.8e-5 m/s at h = 1e-5 s.
+  double error_tolerance = 1e-6;
   // Sweep cap (-); reaching it is reported, never silent. It only catches a solve that does not
   // converge: the cold first steps after a flip, with no warm start, need a few thousand sweeps.
   int max_sweeps = 10000;
@@ -112,6 +121,9 @@ struct ContactSettings {
 enum class CutoffBasis { TwoD, ThreeD };
 enum class VelocityAverage { Mass, Flux };
 enum class DiameterBasis { Mean, Sauter };  // mean d, or <d^3>/<d^2>
+// Time scheme of the pressure step [docs/MODEL.md §5]: the theta scheme (theta = 1: backward Euler),
+// or BDF2, second order and L-stable in the gas alone (gas.theta must then be 1).
+enum class GasScheme { BackwardEuler, Bdf2 };
 
 struct GasSettings {
   bool enabled = false;
@@ -145,6 +157,9 @@ struct GasSettings {
   // depends on it; the quadratic guess wins only on smooth motion (docs/STUDIES.md).
   int guess_order = 1;
   double theta = 1.0;             // time scheme: 1 = backward Euler; 0.6 <= theta <= 1 allowed (-)
+  // "backward-euler" (the theta scheme above) or "bdf2": (3/2 p^{n+1} - 2 p^n + 1/2 p^{n-1}) / h for the
+  // capacity term, backward Euler on the first step (no p^{n-1}); requires theta = 1.
+  GasScheme scheme = GasScheme::BackwardEuler;
   bool linearised = false;        // conductivity with P0 instead of P (-)
   // Dirichlet p = 0 (open to P0) per wall instead of the closed-wall Neumann condition.
   bool open_left = false, open_right = false, open_bottom = false, open_top = false;

@@ -164,9 +164,14 @@ void validateRain(const Scene &s) {
 void validateContacts(const ContactSettings &c) {
   inRange("contacts.restitution", c.restitution, 0, 1, false, false, "-");
   inRange("contacts.tolerance", c.tolerance, 0, 1, true, true, "-, relative impulse change");
+  positive("contacts.error_tolerance", c.error_tolerance, "m/s, a contact error");
   intAtLeast("contacts.max_sweeps", c.max_sweeps, 1);
   inRange("contacts.relaxation", c.relaxation, 0, 2, true, true, "-");
   const ContactSolverInfo &solver = contactSolverInfo(c.solver);
+  if (c.stop_rule == ContactStopRule::ContactError && !solver.gauss_seidel)
+    refuse("contacts.stop_rule", "\"contact-error\"",
+           fmt::format("only the {} solvers stop on the contact error: \"impulse-change\", or one of those",
+                       solversWith(&ContactSolverInfo::gauss_seidel)));
   if (c.active_set && !solver.active_set)
     refuse("contacts.active_set", "true",
            fmt::format("only the {} solvers sweep an active set: false, or one of those", solversWith(&ContactSolverInfo::active_set)));
@@ -230,6 +235,11 @@ void validateGas(const GasSettings &g, const CellBox &cell) {
   intInRange("gas.guess_order", g.guess_order, 0, 2);
   // theta = 1/2 (Crank-Nicolson) rings on grid-scale modes at the usual h (docs/MODEL.md §5).
   inRange("gas.theta", g.theta, 0.6, 1, false, false, "-; 1 = backward Euler, below 0.6 rings (docs/MODEL.md §5)");
+  // BDF2 replaces the theta weighting of the diffusion: it is implicit at n+1 alone.
+  if (g.scheme == GasScheme::Bdf2 && !(g.theta == 1.0))
+    refuse("gas.theta", num(g.theta),
+           "must be 1 with gas.scheme = \"bdf2\" (BDF2 has no theta weighting, its diffusion is at n+1); a theta "
+           "below 1 needs gas.scheme = \"backward-euler\"");
   if (!g.enabled) return;
   const GasGrid grid = gasGridFor(cell, g.nodes_across);
   if (grid.ny < 4)

@@ -12,6 +12,9 @@ struct ContactSolveParams {
   // Coloured and banded GS: between full sweeps, sweep only the rows whose impulse was not zero after
   // the last full sweep; stop only on a full sweep below the tolerance (the same rule as without it).
   bool active_set = false;
+  // > 0 (Gauss-Seidel solvers): stop when the contact error max_k |r_k| (ContactError) is below this
+  // (m/s) instead of on the relative change; the error is evaluated on a schedule of sweep counts.
+  double error_tolerance = 0.0;
 };
 
 struct ContactSolveStats {
@@ -19,6 +22,7 @@ struct ContactSolveStats {
   double residual = 0.0;     // last relative impulse change (-)
   bool converged = true;     // false: the cap was hit
   uint64_t row_updates = 0;  // rows visited over all sweeps (-), GS solvers (0 for jacobi, apgd): the cost when sweeps differ in length
+  double error = -1.0;       // contact error max_k |r_k| when last evaluated (m/s); -1: not evaluated
 };
 
 // How far the rows' impulses and velocities are from solving the contact law, in velocity units

@@ -150,7 +150,8 @@ StepContext makeContext(const World &w) {
   ctx.solve = {s.contacts.tolerance, s.contacts.max_sweeps,
                s.contacts.adaptive_relaxation ? w.contacts.relax.omegaForStep(s.contacts.relaxation, w.step)
                                               : s.contacts.relaxation,
-               s.contacts.active_set};
+               s.contacts.active_set,
+               s.contacts.stop_rule == ContactStopRule::ContactError ? s.contacts.error_tolerance : 0.0};
   ctx.max_displacement = std::sqrt(vmax) * ctx.h;
   return ctx;
 }

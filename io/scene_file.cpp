@@ -169,6 +169,10 @@ constexpr EnumName<VelocityAverage> kVelocityNames[] = {{VelocityAverage::Mass, 
                                                        {VelocityAverage::Flux, "flux"}};
 constexpr EnumName<DiameterBasis> kDiameterNames[] = {{DiameterBasis::Mean, "mean"},
                                                      {DiameterBasis::Sauter, "sauter"}};
+constexpr EnumName<GasScheme> kGasSchemeNames[] = {{GasScheme::BackwardEuler, "backward-euler"},
+                                                  {GasScheme::Bdf2, "bdf2"}};
+constexpr EnumName<ContactStopRule> kStopRuleNames[] = {{ContactStopRule::ImpulseChange, "impulse-change"},
+                                                       {ContactStopRule::ContactError, "contact-error"}};
 constexpr EnumName<ColourBy> kColourNames[] = {{ColourBy::None, "none"},
                                               {ColourBy::Label, "label"},
                                               {ColourBy::Velocity, "velocity"}};
@@ -180,7 +184,9 @@ std::span<const EnumName<PressureSolverKind>> enumNames(PressureSolverKind) { re
 std::span<const EnumName<CutoffBasis>> enumNames(CutoffBasis) { return kCutoffNames; }
 std::span<const EnumName<VelocityAverage>> enumNames(VelocityAverage) { return kVelocityNames; }
 std::span<const EnumName<DiameterBasis>> enumNames(DiameterBasis) { return kDiameterNames; }
+std::span<const EnumName<GasScheme>> enumNames(GasScheme) { return kGasSchemeNames; }
 std::span<const EnumName<ColourBy>> enumNames(ColourBy) { return kColourNames; }
+std::span<const EnumName<ContactStopRule>> enumNames(ContactStopRule) { return kStopRuleNames; }
 
 template <class E>
 std::string enumChoices() {
@@ -405,6 +411,8 @@ const std::vector<Field> &fields() {
       field("contacts", "enabled", &S::contacts, &ContactSettings::enabled),
       field("contacts", "restitution", &S::contacts, &ContactSettings::restitution),
       field("contacts", "tolerance", &S::contacts, &ContactSettings::tolerance),
+      field("contacts", "stop_rule", &S::contacts, &ContactSettings::stop_rule),
+      field("contacts", "error_tolerance", &S::contacts, &ContactSettings::error_tolerance),
       field("contacts", "max_sweeps", &S::contacts, &ContactSettings::max_sweeps),
       field("contacts", "solver", &S::contacts, &ContactSettings::solver),
       field("contacts", "relaxation", &S::contacts, &ContactSettings::relaxation),
@@ -437,6 +445,7 @@ const std::vector<Field> &fields() {
       field("gas", "refresh_iterations", &S::gas, &GasSettings::refresh_iterations),
       field("gas", "guess_order", &S::gas, &GasSettings::guess_order),
       field("gas", "theta", &S::gas, &GasSettings::theta),
+      field("gas", "scheme", &S::gas, &GasSettings::scheme),
       field("gas", "linearised", &S::gas, &GasSettings::linearised),
       field("gas", "open_left", &S::gas, &GasSettings::open_left),
       field("gas", "open_right", &S::gas, &GasSettings::open_right),

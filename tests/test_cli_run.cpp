@@ -45,7 +45,7 @@ TEST(Cli, TinyRunWritesEveryOutput) {
   EXPECT_NE(csv.find("\nt,step,n_grains,n_contacts,sweeps,residual,kinetic_energy,mean_vy,max_overlap,contact_error_max,contact_error_rms\n"), std::string::npos);
   std::istringstream rows(csv.substr(seriesHeader(false).size()));
   int n = 0;
-  for (std::string l; std::getline(rows, l); ++n) EXPECT_EQ(std::count(l.begin(), l.end(), ','), 8) << l;
+  for (std::string l; std::getline(rows, l); ++n) EXPECT_EQ(std::count(l.begin(), l.end(), ','), 10) << l;
   EXPECT_EQ(n, 3);
   // Snapshots at 0, 1, 2 ms with every grain; XDMF beside them; frames of the documented width.
   const Snapshot snap = readSnapshot(run / "snapshots" / "snap_000002.h5");

@@ -628,3 +628,61 @@ TEST(ContactError, AnalyticDiscOnTheFloorAndTheHeap) {
 }
 }  // namespace
 }  // namespace gg
+
+namespace gg {
+namespace {
+// contacts.stop_rule = "contact-error": every Gauss-Seidel solver stops with the contact error it
+// reports below the tolerance, and that is the error of the rows and velocities it leaves; a world
+// with the rule is the same for 1 and 3 workers; the solvers that are not Gauss-Seidel refuse it.
+TEST(ContactError, StopRuleStopsBelowTheErrorTolerance) {
+  const World heap = settlingHeap();
+  const double gh = 9.81 * heap.scene.time.h;
+  for (double tol : {1e-2 * gh, 1e-5 * gh}) {
+    ContactSolveParams prm;
+    prm.relaxation = 1.8;
+    prm.max_sweeps = 100000;
+    prm.error_tolerance = tol;
+    for (ContactSolverKind kind : {ContactSolverKind::Sequential, ContactSolverKind::Coloured}) {
+      Scene s = heap.scene;
+      s.contacts.solver = kind;
+      World w = makeWorld(s, heap.grains);
+      w.contacts.warm = heap.contacts.warm;
+      w.scene.contacts.max_sweeps = 1;  // lay the rows out as the solver takes them
+      step(w);
+      std::vector<ContactRow> rs = w.contacts.rows;
+      for (ContactRow &r : rs) r.p = 0;
+      std::vector<Vec2> vs = heap.grains.v;
+      for (Vec2 &u : vs) u.y -= gh;
+      ContactSolveStats st = std::visit(
+          [&](auto &solver) {
+            using L = typename std::decay_t<decltype(solver)>::Layout;
+            return solver.solve(rs, std::get<L>(w.contacts.layout), vs, w.grains.inv_mass, prm);
+          },
+          w.contacts.solver);
+      const ContactError e = contactError(rs, vs);
+      std::printf("%s, error tolerance %.1e g h: %d sweeps, error %.3e g h\n", std::string(contactSolverName(kind)).c_str(),
+                  tol / gh, st.sweeps, st.error / gh);
+      EXPECT_TRUE(st.converged);
+      EXPECT_LT(st.error, tol);
+      EXPECT_EQ(st.error, e.max_abs);
+    }
+  }
+  auto hashWith = [&](int workers) {
+    return withWorkers(workers, [&] {
+      Scene s = heap.scene;
+      s.contacts.stop_rule = ContactStopRule::ContactError;
+      s.contacts.error_tolerance = 1e-3 * gh;
+      World w = makeWorld(s, heap.grains);
+      for (int k = 0; k < 20; ++k) step(w);
+      EXPECT_LT(observe(w).contact_error.max_abs, 1e-3 * gh);
+      return stateHash(w);
+    });
+  };
+  EXPECT_EQ(hashWith(1), hashWith(3));
+  Scene bad = heap.scene;
+  bad.contacts.stop_rule = ContactStopRule::ContactError;
+  bad.contacts.solver = ContactSolverKind::Jacobi;
+  EXPECT_THROW(validateScene(bad), SceneError);
+}
+}  // namespace
+}  // namespace gg

@@ -388,6 +388,8 @@ Scene everyFieldChanged() {
   c.max_colours = 64;
   c.bands = 3;
   c.stop_on_cap = true;
+  c.stop_rule = ContactStopRule::ContactError;
+  c.error_tolerance = 3e-7;
   GasSettings &a = s.gas;
   a.enabled = true;
   a.nodes_across = 161;
@@ -461,6 +463,13 @@ TEST(SceneFile, RoundTripReproducesEveryField) {
   EXPECT_EQ(r.time.h, 2.5e-6);
   EXPECT_EQ(r.output.snapshot_times, v.output.snapshot_times);
   EXPECT_EQ(r.output.colour_by, ColourBy::Velocity);
+  Scene b = v;  // the one field everyFieldChanged() cannot change with gas.theta = 0.75
+  b.gas.scheme = GasScheme::Bdf2;
+  b.gas.theta = 1.0;
+  const std::string bt = sceneToToml(b);
+  EXPECT_NE(bt, vt);
+  EXPECT_EQ(sceneToToml(parseScene(bt, "round trip")), bt);
+  EXPECT_EQ(parseScene(bt, "round trip").gas.scheme, GasScheme::Bdf2);
   // Every key written differs from the default scene's text: nothing is left out of the writer.
   const toml::table changed = toml::parse(vt), defaults = toml::parse(sceneToToml(Scene{}));
   std::size_t keys = 0;
@@ -475,6 +484,7 @@ TEST(SceneFile, RoundTripReproducesEveryField) {
       const toml::node *c2 = changed[sec.str()][k.str()].node();
       ASSERT_NE(c2, nullptr) << sec.str() << "." << k.str();
       if (sec.str() == "walls") continue;  // walls.enabled = true was restored above
+      if (sec.str() == "gas" && k.str() == "scheme") continue;  // bdf2 needs theta = 1: checked below
       EXPECT_NE(valueString(n), valueString(*c2)) << sec.str() << "." << k.str() << " not changed or not written";
     }
   }

@@ -68,7 +68,8 @@ struct GasPhase::Impl {
   std::vector<NodeAcc> acc;
   std::vector<double> rho2, rho_eff, phi, kappa, ux, uy, K;
   Eigen::VectorXd p, p_new, b;
-  Eigen::VectorXd p1, p2;       // p^(n-1), p^(n-2) (Pa): the extrapolated guess
+  Eigen::VectorXd p1, p2;       // p^(n-1), p^(n-2) (Pa): the extrapolated guess; p1 also BDF2's p^(n-1)
+  Eigen::VectorXd p_star;       // BDF2: 2 p^n - p^(n-1), p in the explicit terms (Pa)
   int history = 0;              // how many of p1, p2 hold a past pressure (0..2)
   std::vector<double> gx, gy;   // scratch of applyPressureForce: (grad p)_k / rho_eff,k
 
@@ -98,6 +99,7 @@ struct GasPhase::Impl {
     p = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
     p_new = p;
     b = p;
+    if (s.scheme == GasScheme::Bdf2) p_star = p;  // allocated once, not in the first BDF2 step
     nbands = (g.ny - 2) / kBandRows + 1;  // base rows 0 .. ny-2
     band_begin.resize(static_cast<std::size_t>(nbands) + 1);
   }
@@ -241,6 +243,22 @@ struct GasPhase::Impl {
     }
     const double p0 = s.p0, inv_mu = 1.0 / s.viscosity;
     const bool lin = s.linearised;
+    // BDF2 [docs/MODEL.md §5]: (phi l^2/h)(3/2 p^{n+1} - 2 p^n + 1/2 p^{n-1}) = diffusion at n+1 + the
+    // explicit terms. Without p^{n-1} (the first step, or after a non-finite result) the step is
+    // backward Euler, whose local error O(h^2) keeps the global order 2. p^{n-1} is p1, which the
+    // restart state carries whenever history >= 1 (whatever gas.guess_order), so a resume continues
+    // with BDF2 where the uninterrupted run does. The pressure in the explicit parts (the P of the
+    // conductivity, the P_c of the source, the advected p) is extrapolated, p* = 2 p^n - p^{n-1}, so
+    // that they too are taken at t_{n+1} to O(h^2): the gas alone (frozen grains) is second order.
+    // Order of the coupling: phi, kappa and u come from the grains at x^n, v^n (smooth() at the start
+    // of the step) and stand in for their values at t_{n+1}, an O(h) lag. With moving grains the
+    // local error is thus O(h^2) and the coupled step first order, as with backward Euler: second
+    // order would need phi, kappa and u at t_{n+1}, which depend on p^{n+1} through the pressure force
+    // (3) and the symplectic Euler step of the grains (itself first order). phi^n serves all three
+    // levels of the capacity term (phi changes slowly; it keeps one matrix per step).
+    const bool bdf2 = s.scheme == GasScheme::Bdf2 && history >= 1;
+    if (bdf2) p_star = 2.0 * p - p1;
+    const double *pe = bdf2 ? p_star.data() : p.data();  // p^n, or p* with BDF2
     // K = P kappa / mu. An absolute pressure P <= 0 has no physical meaning (the step was far too
     // large or the state exploded); its conductivity is clamped at 0 so that the matrix stays
     // positive definite, and the step is reported as failed. min is exact in any order.
@@ -248,22 +266,32 @@ struct GasPhase::Impl {
         tbb::blocked_range<std::size_t>(0, n), std::numeric_limits<double>::infinity(),
         [&](const tbb::blocked_range<std::size_t> &r, double lo) {
           for (std::size_t k = r.begin(); k != r.end(); ++k) {
-            const double P = lin ? p0 : p0 + p[k];
+            const double P = lin ? p0 : p0 + pe[k];
             lo = std::min(lo, P);
             K[k] = (P > 0 ? P : 0.0) * kappa[k] * inv_mu;
           }
           return lo;
         },
         [](double a, double c) { return std::min(a, c); });
-    PressureAssemblyInput in{K, phi, ux, uy, {p.data(), n}, p0, h, s.theta, solver.system()};
+    PressureAssemblyInput in{K,
+                             phi,
+                             ux,
+                             uy,
+                             {p.data(), n},
+                             bdf2 ? std::span<const double>(p1.data(), n) : std::span<const double>{},
+                             bdf2 ? std::span<const double>(p_star.data(), n) : std::span<const double>{},
+                             p0,
+                             h,
+                             s.theta,
+                             solver.system()};
     system.assemble(in, b);
     setGuess(p_new);
     last = solver.solve(system.matrix(), b, p_new);
     if (!(p_min > 0)) {
       last.ok = false;
-      last.message = fmt::format("pressure: absolute pressure P^n <= 0 (min {:.4g} Pa) at t_n; conductivity "
+      last.message = fmt::format("pressure: absolute pressure {} <= 0 (min {:.4g} Pa) at t_n; conductivity "
                                  "clamped at 0 there. {}",
-                                 p_min, last.message);
+                                 bdf2 ? "P* = P0 + 2p^n - p^(n-1)" : "P^n", p_min, last.message);
     }
     // Accept any finite result: a failed factorisation left the guess, a non-converged CG its last
     // iterate; the status says which. A non-finite result is never propagated.
@@ -347,7 +375,8 @@ GasPhase::GasPhase(const GasSettings &settings, const CellBox &box, const Grains
   // Symbolic analysis once, on the pattern with representative values (UMFPACK's symbolic pass
   // looks at them; CHOLMOD's does not).
   for (std::size_t k = 0; k < m.n; ++k) m.K[k] = m.s.p0 * m.kappa[k] / m.s.viscosity;
-  PressureAssemblyInput in{m.K, m.phi, m.ux, m.uy, {m.p.data(), m.n}, m.s.p0, kNominalH, m.s.theta, m.solver.system()};
+  PressureAssemblyInput in{m.K,  m.phi, m.ux, m.uy, {m.p.data(), m.n}, {}, {}, m.s.p0, kNominalH, m.s.theta,
+                           m.solver.system()};
   m.system.assemble(in, m.b);
   const PressureMatrix &A = m.system.matrix();
   m.analysis_values.assign(A.valuePtr(), A.valuePtr() + A.nonZeros());

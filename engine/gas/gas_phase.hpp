@@ -25,7 +25,9 @@ struct GasRestartState {
   std::vector<double> analysis_values;   // matrix values the symbolic analysis saw (UMFPACK reads them)
   int64_t solver_solves = 0;             // cg-lagged: solves so far (refresh every gas.lag)
   std::vector<double> factor_values;     // cg-lagged: matrix values of the preconditioner in use
-  std::vector<double> p_prev1, p_prev2;  // p^(n-1), p^(n-2) for the extrapolated guess (Pa); empty: none yet
+  // p^(n-1), p^(n-2) (Pa) for the extrapolated guess, p^(n-1) also for gas.scheme = "bdf2"; kept
+  // whatever gas.guess_order is; empty: none yet (the next step is then backward Euler with bdf2).
+  std::vector<double> p_prev1, p_prev2;
 };
 
 
@@ -38,7 +40,8 @@ class GasPhase {
 
   // Stage 1: grains -> rho2, rho, rho_eff, phi, u on the grid (bilinear weights, wall fold-back).
   void smooth(const Grains &grains);
-  // Stage 2: p^n -> p^{n+1} with conductivities from t_n; h in s.
+  // Stage 2: p^n -> p^{n+1} with conductivities from t_n; h in s (constant from step to step with
+  // gas.scheme = "bdf2": its coefficients assume h_{n-1} = h_n).
   PressureSolveStatus solvePressure(double h);
   // Stage 3: v_i += h F_P,i / m_i with F_P,i = -V_i sum_k s_ik (grad p)_k / rho_eff,k.
   void applyPressureForce(Grains &grains, double h) const;

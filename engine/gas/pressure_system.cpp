@@ -64,6 +64,12 @@ void PressureSystemBuilder::assemble(const PressureAssemblyInput &in, Eigen::Vec
   const bool nonsym = in.system == PressureSystem::NonSymmetric;
   const bool openL = open_[0], openR = open_[1], openB = open_[2], openT = open_[3];
   const double *K = in.K.data(), *phi = in.phi.data(), *ux = in.ux.data(), *uy = in.uy.data(), *p = in.p.data();
+  // BDF2: p^{n-1} for the capacity term; the explicit terms read q = p* (theta = 1: no explicit
+  // diffusion). The theta scheme: q = p^n, the same array, so its arithmetic is unchanged.
+  const bool bdf2 = !in.p_prev.empty();
+  if (bdf2 && (theta != 1.0 || in.p_prev.size() != in.p.size() || in.p_star.size() != in.p.size()))
+    throw std::logic_error("pressure assembly: BDF2 needs theta = 1, p^{n-1} and p* of every node");
+  const double *pm = in.p_prev.data(), *q = in.p_star.empty() ? p : in.p_star.data();
   const double p0 = in.p0;
   double *fE = fE_.data(), *fN = fN_.data();
   double *val = A_.valuePtr();
@@ -93,26 +99,26 @@ void PressureSystemBuilder::assemble(const PressureAssemblyInput &in, Eigen::Vec
       for (int i = 0; i < nx; ++i) {
         const int c = j * nx + i;
         const bool hasW = i > 0, hasE = i < nx - 1;
-        const double pc = p[c], Kc = K[c], phc = phi[c];
+        const double pc = p[c], qc = q[c], Kc = K[c], phc = phi[c];
         const double kE = fE[c], kW = hasW ? fE[c - 1] : 0.0, kN = fN[c], kS = hasS ? fN[c - nx] : 0.0;
-        // p^n at the neighbours, or the ghost value: p_c (closed wall), -p_c (open wall).
-        const double pE = hasE ? p[c + 1] : (openR ? -pc : pc);
-        const double pW = hasW ? p[c - 1] : (openL ? -pc : pc);
-        const double pN = hasN ? p[c + nx] : (openT ? -pc : pc);
-        const double pS = hasS ? p[c - nx] : (openB ? -pc : pc);
+        // q (p^n, or p* with BDF2) at the neighbours, or the ghost value: q_c (closed wall), -q_c (open).
+        const double pE = hasE ? q[c + 1] : (openR ? -qc : qc);
+        const double pW = hasW ? q[c - 1] : (openL ? -qc : qc);
+        const double pN = hasN ? q[c + nx] : (openT ? -qc : qc);
+        const double pS = hasS ? q[c - nx] : (openB ? -qc : qc);
         // Open walls: 2 K_c (0 - p_c) over the half cell.
         const double kWall = 2.0 * Kc * ((!hasE && openR) + (!hasW && openL) + (!hasN && openT) + (!hasS && openB));
         const double m = phc * l2 * inv_h;
-        double diag = m + theta * (kE + kW + kN + kS + kWall);
-        double rhs = m * pc;
-        if (expl != 0.0)
+        double diag = (bdf2 ? 1.5 * m : m) + theta * (kE + kW + kN + kS + kWall);
+        double rhs = bdf2 ? m * (2.0 * pc - 0.5 * pm[c]) : m * pc;
+        if (expl != 0.0)  // the theta scheme only: q = p^n here
           rhs += expl * (kE * (pE - pc) + kW * (pW - pc) + kN * (pN - pc) + kS * (pS - pc) - kWall * pc);
         // Source -P_c l^2 div u, flux form with u . n = 0 on the walls.
         const double uE = hasE ? 0.5 * (ux[c] + ux[c + 1]) : 0.0;
         const double uW = hasW ? 0.5 * (ux[c - 1] + ux[c]) : 0.0;
         const double uN = hasN ? 0.5 * (uy[c] + uy[c + nx]) : 0.0;
         const double uS = hasS ? 0.5 * (uy[c - nx] + uy[c]) : 0.0;
-        rhs -= (p0 + pc) * l * ((uE - uW) + (uN - uS));
+        rhs -= (p0 + qc) * l * ((uE - uW) + (uN - uS));
 
         double oS = -theta * kS, oW = -theta * kW, oE = -theta * kE, oN = -theta * kN;
         if (!nonsym) {

@@ -13,6 +13,11 @@
 //  - Advection: Symmetric system: explicit, central differences of p^n (ghost = p_c at a closed wall,
 //    -p_c at an open one) on the right-hand side. NonSymmetric system: implicit first-order upwind
 //    in the matrix (same ghosts), backward Euler.
+//  - BDF2 (gas.scheme = "bdf2", p_prev given; theta = 1): the capacity term becomes
+//    (phi_c l^2/h)(3/2 p_c^{n+1} - 2 p_c^n + 1/2 p_c^{n-1}), the diffusion stays implicit at n+1, and
+//    the explicit terms (advection, the P_c of the source) see p* = 2 p^n - p^{n-1} (p_star), p
+//    extrapolated to t_{n+1}, so that the gas alone is second order (SBDF2). phi, K's kappa and u are
+//    the grains' at t_n for all levels: see GasPhase::Impl::solvePressure for the coupling's order.
 //
 // The 5-point pattern is built once; assemble() writes the values straight into the matrix's value
 // array, column by column in the stored order (checked at construction), in parallel over rows, so
@@ -32,6 +37,8 @@ struct PressureAssemblyInput {
   std::span<const double> phi;      // capacity porosity (-)
   std::span<const double> ux, uy;   // grain velocity field (m/s)
   std::span<const double> p;        // p^n (Pa)
+  std::span<const double> p_prev;   // p^{n-1} (Pa): BDF2 capacity term; empty: the theta scheme
+  std::span<const double> p_star;   // p in the explicit terms (advection, source) (Pa); empty: p^n
   double p0 = 0;                    // P0 (Pa), for P_c = P0 + p_c^n in the source term
   double h = 0;                     // time step (s)
   double theta = 1;                 // 1 = backward Euler (-)

@@ -8,13 +8,38 @@
 #include <cassert>
 #include <span>
 
+#include "solvers/contact/contact_error.hpp"
+
 namespace gg {
 
 namespace {
+// The stopping test after a full sweep. On the relative change: below prm.tolerance. On the contact
+// error (prm.error_tolerance > 0): the error, a pass over the rows as dear as a sweep, is evaluated
+// after sweeps 1..8 and then every eighth of the sweeps done so far, so it costs at most ~1/8 more
+// and stops at most ~1/8 late; the schedule depends only on the sweep count (deterministic).
+class StopTest {
+ public:
+  StopTest(const ContactSolveParams &prm, std::span<const ContactRow> rows, std::span<const Vec2> v)
+      : prm_(prm), rows_(rows), v_(v) {}
+  bool done(ContactSolveStats &st) {
+    if (prm_.error_tolerance <= 0.0) return st.residual < prm_.tolerance;
+    if (st.sweeps < next_) return false;
+    next_ = st.sweeps + std::max(1, st.sweeps / 8);
+    st.error = contactError(rows_, v_).max_abs;
+    return st.error < prm_.error_tolerance;
+  }
+
+ private:
+  const ContactSolveParams &prm_;
+  std::span<const ContactRow> rows_;
+  std::span<const Vec2> v_;
+  int next_ = 1;
+};
+
 // The stopping rule's loop shared by the Gauss-Seidel solvers: sweep() -> {sum|dP|, sum P} until
-// the relative change is below the tolerance or the cap is reached.
+// the stopping test holds or the cap is reached.
 template <class Sweep>
-ContactSolveStats sweepToTolerance(std::size_t n_rows, const ContactSolveParams &prm, Sweep &&sweep) {
+ContactSolveStats sweepToTolerance(std::size_t n_rows, StopTest stop, const ContactSolveParams &prm, Sweep &&sweep) {
   ContactSolveStats st;
   const bool empty = n_rows == 0;
   st.converged = empty;
@@ -23,7 +48,7 @@ ContactSolveStats sweepToTolerance(std::size_t n_rows, const ContactSolveParams 
     ++st.sweeps;
     st.row_updates += n_rows;
     st.residual = relativeChange(dsum, psum);
-    if (st.residual < prm.tolerance) { st.converged = true; break; }
+    if (stop.done(st)) { st.converged = true; break; }
   }
   return st;
 }
@@ -40,8 +65,8 @@ ContactSolveStats sweepToTolerance(std::size_t n_rows, const ContactSolveParams 
 constexpr double kPartitionBelow = 0.3, kActiveGain = 0.5;
 
 template <class Full, class Partition, class Active>
-ContactSolveStats sweepActiveSet(std::size_t n_rows, const ContactSolveParams &prm, Full &&full, Partition &&partition,
-                                 Active &&active) {
+ContactSolveStats sweepActiveSet(std::size_t n_rows, StopTest stop, const ContactSolveParams &prm, Full &&full,
+                                 Partition &&partition, Active &&active) {
   ContactSolveStats st;
   const bool empty = n_rows == 0;
   st.converged = empty;
@@ -55,7 +80,7 @@ ContactSolveStats sweepActiveSet(std::size_t n_rows, const ContactSolveParams &p
     ++st.sweeps;
     st.row_updates += is_full ? n_rows : n_active;
     st.residual = relativeChange(dsum, psum);
-    if (is_full && st.residual < prm.tolerance) { st.converged = true; break; }
+    if (is_full && stop.done(st)) { st.converged = true; break; }
     if (!is_full && st.residual < target) {
       is_full = true;
       active_residual = st.residual;
@@ -126,7 +151,7 @@ ContactSolveStats SequentialGS::solve(std::span<ContactRow> rows, const Layout &
   Vec2 *vp = v.data();
   const double *im = inv_mass.data();
   for (const ContactRow &r : rows) applyImpulse(r, vp, im);
-  return sweepToTolerance(rows.size(), prm, [&] {
+  return sweepToTolerance(rows.size(), StopTest(prm, rows, v), prm, [&] {
     double dsum = 0, psum = 0;
     solveRows(rows.data(), 0, static_cast<uint32_t>(rows.size()), vp, im, prm.relaxation, dsum, psum);
     return std::pair{dsum, psum};
@@ -198,7 +223,7 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const ColourLayo
   });
   const double w = prm.relaxation;
   auto full = [&] { return sweepRanges(rp, col, nullptr, vp, im, w); };
-  if (!prm.active_set) return sweepToTolerance(rows.size(), prm, full);
+  if (!prm.active_set) return sweepToTolerance(rows.size(), StopTest(prm, rows, v), prm, full);
   // Rows are set aside within each chunk of a colour, not within the colour: a worker then sweeps
   // the same grains in full and in active sweeps (set aside per colour, the full sweeps' halves each
   // spanned the whole packing and the two cores fought over its cache lines: 2.95 ms per full sweep
@@ -213,7 +238,7 @@ ContactSolveStats ColouredGS::solve(std::span<ContactRow> rows, const ColourLayo
   chunk_begin_.push_back(col.begin[n_par]);  // the overflow colour: kept whole
   chunk_begin_.push_back(col.begin[n_par + 1]);
   return sweepActiveSet(
-      rows.size(), prm, full,
+      rows.size(), StopTest(prm, rows, v), prm, full,
       [&](bool again) {
         return partitionActive(again, rp, chunk_begin_, n_chunks + 1, active_end_, idle_, [&](int c) { return c < n_chunks; });
       },
@@ -264,7 +289,7 @@ ContactSolveStats StripGS::solve(std::span<ContactRow> rows, const Layout &bands
   forEachBandPhase(bands.bands(), [&](int b) {
     for (uint32_t k = bands.begin[b]; k < bands.begin[b + 1]; ++k) applyImpulse(rp[k], vp, im);
   });
-  return sweepToTolerance(rows.size(), prm, [&] { return sweep(rows, bands, v, inv_mass, prm.relaxation); });
+  return sweepToTolerance(rows.size(), StopTest(prm, rows, v), prm, [&] { return sweep(rows, bands, v, inv_mass, prm.relaxation); });
 }
 
 std::pair<double, double> BandedGS::sweep(std::span<ContactRow> rows, const Layout &col, std::span<Vec2> v,
@@ -303,10 +328,10 @@ ContactSolveStats BandedGS::solve(std::span<ContactRow> rows, const Layout &col,
   });
   const double w = prm.relaxation;
   auto full = [&] { return sweepRanges(rp, col, nullptr, vp, im, w); };
-  if (!prm.active_set) return sweepToTolerance(rows.size(), prm, full);
+  if (!prm.active_set) return sweepToTolerance(rows.size(), StopTest(prm, rows, v), prm, full);
   const int ranges = static_cast<int>(col.begin.size()) - 1;
   return sweepActiveSet(
-      rows.size(), prm, full,
+      rows.size(), StopTest(prm, rows, v), prm, full,
       [&](bool again) { return partitionActive(again, rp, col.begin, ranges, active_end_, idle_, [&](int c) { return (c + 1) % slots != 0; }); },
       [&] { return sweepRanges(rp, col, active_end_.data(), vp, im, w); });
 }
