@@ -18,27 +18,13 @@
 #include "io/checkpoint.hpp"
 #include "io/scene_file.hpp"
 #include "tests/test_checkpoint_scenes.hpp"
+#include "tests/test_gas_support.hpp"
 
 namespace gg {
 namespace {
 
-GasSettings gasSettings(int nodes_across, GasScheme scheme, PressureSolverKind solver = PressureSolverKind::Cholmod) {
-  GasSettings s;
-  s.enabled = true;
-  s.nodes_across = nodes_across;
-  s.solver = solver;
-  s.scheme = scheme;
-  return s;
-}
-
-// One grain at every node centre: uniform rho2, so kappa and phi are uniform (as in test_gas_pressure).
-Grains nodeLattice(int nx, int ny, double l, double rho2) {
-  const double r = l * std::sqrt(rho2 / std::numbers::pi);
-  Grains g;
-  for (int j = 0; j < ny; ++j)
-    for (int i = 0; i < nx; ++i) g.add({(i + 0.5) * l, (j + 0.5) * l}, r);
-  return g;
-}
+using testing_support::gasSettings;
+using testing_support::nodeLattice;
 
 // The frozen uniform medium of GasPressure.CosineModeDecaysAtTheAnalyticRate: 64 x 4 nodes of
 // l = 0.35 mm, rho2 = 0.75, and the x-mode cos(k x), k = 2 pi / W, an exact discrete eigenvector
@@ -85,7 +71,7 @@ struct ModeRun {
 // The mode of amplitude `amp` (Pa) run to T with n steps.
 ModeRun runMode(GasScheme scheme, int n, double T, bool linearised, double amp) {
   const Mode m;
-  GasSettings s = gasSettings(Mode::nx, scheme);
+  GasSettings s = gasSettings(Mode::nx, PressureSolverKind::Cholmod, scheme);
   s.linearised = linearised;
   GasPhase gas(s, m.box, m.grains);
   auto p = gas.pressureMutable();
@@ -176,8 +162,8 @@ TEST(GasBdf2, NonlinearConductivityStaysSecondOrder) {
 // The first step has no p^(n-1): it is backward Euler, bit for bit; the second is not.
 TEST(GasBdf2, FirstStepIsBackwardEuler) {
   const Mode m;
-  GasPhase be(gasSettings(Mode::nx, GasScheme::BackwardEuler), m.box, m.grains);
-  GasPhase b2(gasSettings(Mode::nx, GasScheme::Bdf2), m.box, m.grains);
+  GasPhase be(gasSettings(Mode::nx, PressureSolverKind::Cholmod, GasScheme::BackwardEuler), m.box, m.grains);
+  GasPhase b2(gasSettings(Mode::nx, PressureSolverKind::Cholmod, GasScheme::Bdf2), m.box, m.grains);
   for (GasPhase *g : {&be, &b2}) {
     auto p = g->pressureMutable();
     for (std::size_t c = 0; c < m.shape.size(); ++c) p[c] = 100.0 * m.shape[c];
@@ -207,7 +193,7 @@ TEST(GasBdf2, GasMassConservedWithClosedWalls) {
   }
   for (PressureSolverKind kind : {PressureSolverKind::Cholmod, PressureSolverKind::Umfpack, PressureSolverKind::Cg,
                                   PressureSolverKind::CgLagged}) {
-    GasPhase gas(gasSettings(40, GasScheme::Bdf2, kind), box, grains);
+    GasPhase gas(gasSettings(40, kind, GasScheme::Bdf2), box, grains);
     std::mt19937_64 prng(5);
     std::uniform_real_distribution<double> pu(-1.0, 1.0);
     for (double &p : gas.pressureMutable()) p = 200.0 * pu(prng);
@@ -324,7 +310,7 @@ TEST(GasBdf2, SceneWithThetaBelowOneIsRefused) {
   EXPECT_NO_THROW(loadScene("flip-small", {"gas.theta=0.8"}));  // the theta scheme keeps its range
   EXPECT_THROW(loadScene("flip-small", {"gas.scheme=bdf3"}), SceneError);
   // GasPhase runs the same check on its own settings.
-  GasSettings g = gasSettings(Mode::nx, GasScheme::Bdf2);
+  GasSettings g = gasSettings(Mode::nx, PressureSolverKind::Cholmod, GasScheme::Bdf2);
   g.theta = 0.8;
   const Mode m;
   EXPECT_THROW(GasPhase(g, m.box, m.grains), SceneError);

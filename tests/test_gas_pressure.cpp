@@ -14,26 +14,13 @@
 #include "engine/gas/gas_phase.hpp"
 #include "engine/world.hpp"
 #include "solvers/pressure/pressure_solver.hpp"
+#include "tests/test_gas_support.hpp"
 
 namespace gg {
 namespace {
 
-GasSettings gasSettings(int nodes_across, PressureSolverKind solver = PressureSolverKind::Cholmod) {
-  GasSettings s;
-  s.enabled = true;
-  s.nodes_across = nodes_across;
-  s.solver = solver;
-  return s;
-}
-
-// One grain at every node centre: uniform rho2 on every node, so kappa and phi are uniform.
-Grains nodeLattice(int nx, int ny, double l, double rho2) {
-  const double r = l * std::sqrt(rho2 / std::numbers::pi);
-  Grains g;
-  for (int j = 0; j < ny; ++j)
-    for (int i = 0; i < nx; ++i) g.add({(i + 0.5) * l, (j + 0.5) * l}, r);
-  return g;
-}
+using testing_support::gasSettings;
+using testing_support::nodeLattice;
 
 // A packing in the upper part of the cell above an air gap (random positions, ~0.8 solid fraction),
 // so that kappa jumps by ~70x across the interface as in the flipped column.
