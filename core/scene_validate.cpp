@@ -168,10 +168,10 @@ void validateContacts(const ContactSettings &c) {
   intAtLeast("contacts.max_sweeps", c.max_sweeps, 1);
   inRange("contacts.relaxation", c.relaxation, 0, 2, true, true, "-");
   const ContactSolverInfo &solver = contactSolverInfo(c.solver);
-  if (c.stop_rule == ContactStopRule::ContactError && !solver.gauss_seidel)
+  if (c.stop_rule == ContactStopRule::ContactError && !solver.error_stop)
     refuse("contacts.stop_rule", "\"contact-error\"",
            fmt::format("only the {} solvers stop on the contact error: \"impulse-change\", or one of those",
-                       solversWith(&ContactSolverInfo::gauss_seidel)));
+                       solversWith(&ContactSolverInfo::error_stop)));
   if (c.active_set && !solver.active_set)
     refuse("contacts.active_set", "true",
            fmt::format("only the {} solvers sweep an active set: false, or one of those", solversWith(&ContactSolverInfo::active_set)));

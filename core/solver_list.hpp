@@ -18,18 +18,22 @@ enum class RowLayoutKind {
 
 // Contact solvers. Columns: enum value, scene-file name, class (solvers/contact), row layout,
 // Gauss-Seidel (a resume may switch among these: the same fixed point, swept in another order),
-// takes contacts.active_set, uses contacts.relaxation, one-line summary.
+// takes contacts.active_set, uses contacts.relaxation, stops on the contact error
+// (contacts.stop_rule = "contact-error"), one-line summary.
 #define GG_CONTACT_SOLVERS(X)                                                                                        \
-  X(Sequential, "sequential", SequentialGS, Detection, true, false, true,                                           \
+  X(Sequential, "sequential", SequentialGS, Detection, true, false, true, true,                                     \
     "projected Gauss-Seidel in detection order on one thread (the reference)")                                     \
-  X(Coloured, "coloured", ColouredGS, Colours, true, true, true,                                                    \
+  X(Coloured, "coloured", ColouredGS, Colours, true, true, true, true,                                              \
     "projected Gauss-Seidel colour by colour, each colour's rows in parallel")                                      \
-  X(Banded, "banded", BandedGS, BandColours, true, true, true,                                                      \
+  X(Banded, "banded", BandedGS, BandColours, true, true, true, true,                                                \
     "projected Gauss-Seidel over horizontal bands, each band colour by colour, alternate bands in parallel")        \
-  X(Strip, "strip", StripGS, Bands, true, false, true,                                                              \
+  X(Strip, "strip", StripGS, Bands, true, false, true, true,                                                        \
     "projected Gauss-Seidel over horizontal bands, each band top-down, alternate bands in parallel")                \
-  X(Jacobi, "jacobi", JacobiSolver, Detection, false, false, true, "relaxed projected Jacobi with a mass-split step") \
-  X(Apgd, "apgd", ApgdSolver, Detection, false, false, false, "Nesterov-accelerated projected gradient (APGD)")
+  X(Jacobi, "jacobi", JacobiSolver, Detection, false, false, true, false,                                           \
+    "relaxed projected Jacobi with a mass-split step")                                                              \
+  X(Apgd, "apgd", ApgdSolver, Detection, false, false, false, false, "Nesterov-accelerated projected gradient (APGD)") \
+  X(Newton, "newton", NewtonSolver, Detection, false, false, false, true,                                           \
+    "primal-dual active-set Newton with an interior-point fall-back, a sparse LDL^T per iteration, exact to rounding")
 
 #define GG_ENUM_VALUE(kind, ...) kind,
 enum class ContactSolverKind { GG_CONTACT_SOLVERS(GG_ENUM_VALUE) };
@@ -41,11 +45,12 @@ struct ContactSolverInfo {
   bool gauss_seidel;
   bool active_set;           // sweeps an active set (contacts.active_set)
   bool relaxation;           // has a relaxation factor (contacts.relaxation, adaptive_relaxation)
+  bool error_stop;           // stops on the contact error (contacts.stop_rule = "contact-error")
   std::string_view summary;
 };
 
-#define GG_CONTACT_SOLVER_INFO(kind, name, cls, layout, gs, active, relax, summary) \
-  ContactSolverInfo{ContactSolverKind::kind, name, RowLayoutKind::layout, gs, active, relax, summary},
+#define GG_CONTACT_SOLVER_INFO(kind, name, cls, layout, gs, active, relax, error_stop, summary) \
+  ContactSolverInfo{ContactSolverKind::kind, name, RowLayoutKind::layout, gs, active, relax, error_stop, summary},
 inline constexpr ContactSolverInfo kContactSolvers[] = {GG_CONTACT_SOLVERS(GG_CONTACT_SOLVER_INFO)};
 #undef GG_CONTACT_SOLVER_INFO
 

@@ -9,6 +9,7 @@
 #include "core/solver_list.hpp"
 #include "solvers/contact/gauss_seidel.hpp"
 #include "solvers/contact/jacobi_apgd.hpp"
+#include "solvers/contact/newton.hpp"
 
 namespace gg {
 
