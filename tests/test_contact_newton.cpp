@@ -17,6 +17,7 @@
 #include "solvers/contact/contact_error.hpp"
 #include "solvers/contact/gauss_seidel.hpp"
 #include "solvers/contact/newton.hpp"
+#include "tests/test_contact_scenes.hpp"
 #include "tests/test_support.hpp"
 
 namespace gg {
@@ -24,17 +25,7 @@ namespace {
 
 constexpr double kG = 9.81, kH = 1e-5, kGh = kG * kH;  // the velocity one step of gravity adds (m/s)
 
-// As settlingHeap() in test_contacts.cpp: 600 deposited grains after 200 steps, impacts and
-// load-bearing networks.
-World settlingHeap() {
-  Scene s;
-  s.cell = {4e-3, 6e-3};
-  s.grains.source = GrainSource::Deposit;
-  s.grains.count = 600;
-  World w = makeWorld(s, generateGrains(s));
-  for (int k = 0; k < 200; ++k) step(w);
-  return w;
-}
+using testing_support::settlingHeap;
 
 // As staticPile() in test_contacts.cpp: equal discs in a triangular stacking between walls that fit
 // the even rows exactly, settled for 200 steps; hyperstatic (W singular), every row loaded.

@@ -11,6 +11,7 @@
 #include "core/workers.hpp"
 #include "engine/world.hpp"
 #include "solvers/contact/contact_error.hpp"
+#include "tests/test_contact_scenes.hpp"
 
 namespace gg {
 namespace {
@@ -211,16 +212,7 @@ TEST(Contacts, AdaptiveRelaxationLeavesTheStallOfAPileAtRest) {
   EXPECT_LT(r.level, 0);
 }
 
-// A deposited heap of 600 grains after 200 steps of settling: impacts and load-bearing networks.
-World settlingHeap() {
-  Scene s;
-  s.cell = {4e-3, 6e-3};
-  s.grains.source = GrainSource::Deposit;
-  s.grains.count = 600;
-  World w = makeWorld(s, generateGrains(s));
-  for (int k = 0; k < 200; ++k) step(w);
-  return w;
-}
+using testing_support::settlingHeap;
 
 TEST(Contacts, ColouringIsValid) {
   World w = settlingHeap();

@@ -23,44 +23,25 @@
 namespace gg {
 namespace {
 
+using testing_support::amplitude;
 using testing_support::gasSettings;
-using testing_support::nodeLattice;
+using testing_support::ModeSetup;
+using testing_support::relDiff;
 
 // The frozen uniform medium of GasPressure.CosineModeDecaysAtTheAnalyticRate: 64 x 4 nodes of
 // l = 0.35 mm, rho2 = 0.75, and the x-mode cos(k x), k = 2 pi / W, an exact discrete eigenvector
 // with the closed walls: A(t) = A(0) exp(-D lambda_d t) in time, lambda_d = (4/l^2) sin^2(k l/2).
-struct Mode {
-  static constexpr int nx = 64, ny = 4;
-  static constexpr double l = 0.35e-3;
-  CellBox box{nx * l, ny * l};
-  Grains grains = nodeLattice(nx, ny, l, 0.75);
-  double k = 2 * std::numbers::pi / (nx * l);
+struct Mode : ModeSetup {
+  static constexpr int kNx = 64;
+  double k = 2 * std::numbers::pi / (kNx * l);
   std::vector<double> shape;
-  Mode() {
+  Mode() : ModeSetup(kNx, 4) {
     shape.resize(static_cast<std::size_t>(nx) * ny);
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i) shape[static_cast<std::size_t>(j) * nx + i] = std::cos(k * (i + 0.5) * l);
   }
   double lambdaD() const { return 4.0 / (l * l) * std::pow(std::sin(k * l / 2), 2); }
 };
-
-double amplitude(std::span<const double> p, const std::vector<double> &mode) {
-  double num = 0, den = 0;
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    num += p[k] * mode[k];
-    den += mode[k] * mode[k];
-  }
-  return num / den;
-}
-
-double relDiff(std::span<const double> a, std::span<const double> b) {
-  double num = 0, den = 0;
-  for (std::size_t k = 0; k < a.size(); ++k) {
-    num += (a[k] - b[k]) * (a[k] - b[k]);
-    den += b[k] * b[k];
-  }
-  return std::sqrt(num / den);
-}
 
 struct ModeRun {
   std::vector<double> p;  // p(T) (Pa)
@@ -71,13 +52,13 @@ struct ModeRun {
 // The mode of amplitude `amp` (Pa) run to T with n steps.
 ModeRun runMode(GasScheme scheme, int n, double T, bool linearised, double amp) {
   const Mode m;
-  GasSettings s = gasSettings(Mode::nx, PressureSolverKind::Cholmod, scheme);
+  GasSettings s = gasSettings(Mode::kNx, PressureSolverKind::Cholmod, scheme);
   s.linearised = linearised;
   GasPhase gas(s, m.box, m.grains);
   auto p = gas.pressureMutable();
   for (std::size_t c = 0; c < m.shape.size(); ++c) p[c] = amp * m.shape[c];
   ModeRun r;
-  r.D = s.p0 * gas.kappa()[0] / (gas.phi()[0] * s.viscosity);
+  r.D = ModeSetup::diffusivity(gas, s);
   r.amplitude0 = amplitude(gas.pressure(), m.shape);
   const double h = T / n;
   for (int q = 0; q < n; ++q) {
@@ -162,8 +143,8 @@ TEST(GasBdf2, NonlinearConductivityStaysSecondOrder) {
 // The first step has no p^(n-1): it is backward Euler, bit for bit; the second is not.
 TEST(GasBdf2, FirstStepIsBackwardEuler) {
   const Mode m;
-  GasPhase be(gasSettings(Mode::nx, PressureSolverKind::Cholmod, GasScheme::BackwardEuler), m.box, m.grains);
-  GasPhase b2(gasSettings(Mode::nx, PressureSolverKind::Cholmod, GasScheme::Bdf2), m.box, m.grains);
+  GasPhase be(gasSettings(Mode::kNx, PressureSolverKind::Cholmod, GasScheme::BackwardEuler), m.box, m.grains);
+  GasPhase b2(gasSettings(Mode::kNx, PressureSolverKind::Cholmod, GasScheme::Bdf2), m.box, m.grains);
   for (GasPhase *g : {&be, &b2}) {
     auto p = g->pressureMutable();
     for (std::size_t c = 0; c < m.shape.size(); ++c) p[c] = 100.0 * m.shape[c];
@@ -310,7 +291,7 @@ TEST(GasBdf2, SceneWithThetaBelowOneIsRefused) {
   EXPECT_NO_THROW(loadScene("flip-small", {"gas.theta=0.8"}));  // the theta scheme keeps its range
   EXPECT_THROW(loadScene("flip-small", {"gas.scheme=bdf3"}), SceneError);
   // GasPhase runs the same check on its own settings.
-  GasSettings g = gasSettings(Mode::nx, PressureSolverKind::Cholmod, GasScheme::Bdf2);
+  GasSettings g = gasSettings(Mode::kNx, PressureSolverKind::Cholmod, GasScheme::Bdf2);
   g.theta = 0.8;
   const Mode m;
   EXPECT_THROW(GasPhase(g, m.box, m.grains), SceneError);

@@ -19,8 +19,11 @@
 namespace gg {
 namespace {
 
+using testing_support::amplitude;
 using testing_support::gasSettings;
+using testing_support::ModeSetup;
 using testing_support::nodeLattice;
+using testing_support::relDiff;
 
 // A packing in the upper part of the cell above an air gap (random positions, ~0.8 solid fraction),
 // so that kappa jumps by ~70x across the interface as in the flipped column.
@@ -49,40 +52,6 @@ double maxAbs(std::span<const double> p) {
   double m = 0;
   for (double v : p) m = std::max(m, std::abs(v));
   return m;
-}
-
-double relDiff(std::span<const double> a, std::span<const double> b) {
-  double num = 0, den = 0;
-  for (std::size_t k = 0; k < a.size(); ++k) {
-    num += (a[k] - b[k]) * (a[k] - b[k]);
-    den += b[k] * b[k];
-  }
-  return std::sqrt(num / den);
-}
-
-// Uniform frozen medium for the mode tests: nx x ny nodes of l = 0.35 mm, rho2 = 0.75.
-struct ModeSetup {
-  int nx, ny;
-  double l = 0.35e-3;
-  CellBox box;
-  Grains grains;
-  ModeSetup(int nx_, int ny_) : nx(nx_), ny(ny_), box{nx_ * 0.35e-3, ny_ * 0.35e-3} {
-    grains = nodeLattice(nx, ny, l, 0.75);
-  }
-  // D = P0 kappa / (phi mu) from the phase's own fields (uniform).
-  static double diffusivity(const GasPhase &gas, const GasSettings &s) {
-    return s.p0 * gas.kappa()[0] / (gas.phi()[0] * s.viscosity);
-  }
-};
-
-// Projection of p onto a mode shape.
-double amplitude(std::span<const double> p, const std::vector<double> &mode) {
-  double num = 0, den = 0;
-  for (std::size_t k = 0; k < p.size(); ++k) {
-    num += p[k] * mode[k];
-    den += mode[k] * mode[k];
-  }
-  return num / den;
 }
 
 // Runs the x-mode cos(k x), k = 2 pi / W (Neumann walls: an exact discrete eigenvector), to time T
