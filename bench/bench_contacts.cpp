@@ -329,11 +329,12 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   state.counters["row_updates"] = row_updates / n;
   state.counters["converged"] = converged ? 1 : 0;
   // The last solve's contact error (docs/MODEL.md §6.4), in m/s and in units of g h.
-  const ContactError e = contactError(rows, v);
+  const ContactError e = contactError(rows, v, f->world.grains.inv_mass);
   const Scene &sc = f->world.scene;
   const double gh = sc.gravity.g * sc.time.h;
   state.counters["contact_error_max"] = e.max_abs;
   state.counters["contact_error_rms"] = e.rms;
+  state.counters["contact_error_rel_l2"] = e.rel_l2;
   if (gh > 0) state.counters["contact_error_max_gh"] = e.max_abs / gh;
   state.counters["residual"] = st.residual;
   state.counters["tolerance"] = f->solve.tolerance;

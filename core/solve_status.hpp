@@ -33,6 +33,11 @@ struct ContactSolveStats {
 struct ContactError {
   double max_abs = 0.0;  // max_k |r_k| (m/s)
   double rms = 0.0;      // sqrt(mean_k r_k^2) (m/s); 0 without rows
+  // ||r||_2 / ||q||_2 (-), q_k = u_k(v_free) + b_k the LCP's q in velocity units, v_free = v - M^-1 J^T p:
+  // the relative measure Siconos and fclib report, comparable with their solvers but not across
+  // regimes (||q|| grows with the rows and the free fall). -1: not evaluated; 0 when q = r = 0;
+  // +inf when q = 0 and r != 0.
+  double rel_l2 = -1.0;
 };
 
 struct PressureSolveStatus {

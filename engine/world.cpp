@@ -58,7 +58,7 @@ Observables observe(const World &w) {
     worst = std::max(worst, -gap);
   }
   o.max_overlap = worst;
-  o.contact_error = contactError(w.contacts.rows, g.v);
+  o.contact_error = contactError(w.contacts.rows, g.v, g.inv_mass);
   if (w.gas) {
     o.p_bottom = w.gas->pBottom();
     o.p_top = w.gas->pTop();

@@ -19,12 +19,13 @@ constexpr SeriesColumn kColumns[] = {
     {"max_overlap", "m", "largest overlap over the contact rows, >= 0"},
     {"contact_error_max", "m/s", "contact error of the last step, max over rows of |min(u + bias, W p)| (docs/MODEL.md 6.4)"},
     {"contact_error_rms", "m/s", "contact error of the last step, root mean square over rows"},
+    {"contact_error_rel_l2", "-", "contact error ||r||_2 / ||q||_2, q = J v_free + b (Siconos's relative measure)"},
     {"p_bottom", "Pa", "gas pressure deviation P - P0 averaged over the bottom grid row"},
     {"p_top", "Pa", "gas pressure deviation P - P0 averaged over the top grid row"},
     {"gas_mass_drift", "-", "relative change of the gas mass: integral(phi P dA) / its value at t = 0 - 1"},
     {"pressure_iters", "-", "iterations of the last pressure solve (1 for a direct solver)"},
 };
-constexpr std::size_t kDryColumns = 11;
+constexpr std::size_t kDryColumns = 12;
 }  // namespace
 
 std::span<const SeriesColumn> seriesColumns(bool gas) {
@@ -45,9 +46,9 @@ std::string seriesHeader(bool gas) {
 
 std::string seriesRow(const Observables &o, bool gas, double gas_mass0) {
   // {} prints the shortest decimal that reads back to the same double.
-  std::string r = fmt::format("{},{},{},{},{},{},{},{},{},{},{}", o.t, o.step, o.n_grains, o.n_contacts, o.sweeps,
+  std::string r = fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}", o.t, o.step, o.n_grains, o.n_contacts, o.sweeps,
                               o.residual, o.kinetic_energy, o.mean_vy, o.max_overlap, o.contact_error.max_abs,
-                              o.contact_error.rms);
+                              o.contact_error.rms, o.contact_error.rel_l2);
   if (gas) {
     const double drift = gas_mass0 != 0.0 ? o.gas_mass / gas_mass0 - 1.0 : 0.0;
     r += fmt::format(",{},{},{},{}", o.p_bottom, o.p_top, drift, o.pressure_iters);

@@ -42,10 +42,10 @@ TEST(Cli, TinyRunWritesEveryOutput) {
   // series.csv: the documented header, then one row per 1 ms (t = 0, 1, 2 ms).
   const std::string csv = slurp(run / "series.csv");
   ASSERT_EQ(csv.rfind(seriesHeader(false), 0), 0u) << csv;
-  EXPECT_NE(csv.find("\nt,step,n_grains,n_contacts,sweeps,residual,kinetic_energy,mean_vy,max_overlap,contact_error_max,contact_error_rms\n"), std::string::npos);
+  EXPECT_NE(csv.find("\nt,step,n_grains,n_contacts,sweeps,residual,kinetic_energy,mean_vy,max_overlap,contact_error_max,contact_error_rms,contact_error_rel_l2\n"), std::string::npos);
   std::istringstream rows(csv.substr(seriesHeader(false).size()));
   int n = 0;
-  for (std::string l; std::getline(rows, l); ++n) EXPECT_EQ(std::count(l.begin(), l.end(), ','), 10) << l;
+  for (std::string l; std::getline(rows, l); ++n) EXPECT_EQ(std::count(l.begin(), l.end(), ','), 11) << l;
   EXPECT_EQ(n, 3);
   // Snapshots at 0, 1, 2 ms with every grain; XDMF beside them; frames of the documented width.
   const Snapshot snap = readSnapshot(run / "snapshots" / "snap_000002.h5");

@@ -618,6 +618,101 @@ TEST(ContactError, AnalyticDiscOnTheFloorAndTheHeap) {
   }
   EXPECT_LT(last, 1e-6 * gh);
 }
+
+// The relative contact error ||r||_2 / ||q||_2, q = J v_free + b: against the formula written out on
+// two grains and the floor; 0 at the disc's exact solution; 1 with no impulses and every q < 0 (then
+// r = min(q, 0) = q); the same bits for 1 and 3 workers on rows over several chunks; and the
+// 2-argument error leaves it at -1 and its other fields unchanged.
+TEST(ContactError, RelativeToTheFreeVelocity) {
+  const double m0 = 2e-9, m1 = 3e-9;  // (kg)
+  const std::vector<double> inv_mass = {1 / m0, 1 / m1};
+  // Grain 1 right of grain 0 (n = +x), both on the floor (n = -y, from the grain into the wall).
+  std::vector<ContactRow> rows = {{0, 1, 1.0f, 0.0f, static_cast<float>(1 / (1 / m0 + 1 / m1)), 0.01f, 0.0},
+                                  {0, kWallBottom, 0.0f, -1.0f, static_cast<float>(m0), 0.02f, 0.0},
+                                  {1, kWallBottom, 0.0f, -1.0f, static_cast<float>(m1), 0.005f, 0.0}};
+  const std::vector<Vec2> v_free = {{0.1, -0.2}, {-0.05, -0.1}};  // (m/s)
+  const double p[3] = {1e-10, 3e-10, 2e-10};                      // (N s)
+  auto velocities = [&] {
+    // v = v_free + M^-1 J^T p: grain i gets -p n / m_i, grain j +p n / m_j.
+    std::vector<Vec2> v = v_free;
+    v[0].x -= rows[0].p / m0 * rows[0].nx;
+    v[1].x += rows[0].p / m1 * rows[0].nx;
+    v[0].y -= rows[1].p / m0 * rows[1].ny;
+    v[1].y -= rows[2].p / m1 * rows[2].ny;
+    return v;
+  };
+  auto direct = [&](const std::vector<Vec2> &v) {
+    const double u[3] = {(v[1].x - v[0].x) * rows[0].nx, -v[0].y * rows[1].ny, -v[1].y * rows[2].ny};
+    const double uf[3] = {(v_free[1].x - v_free[0].x) * rows[0].nx, -v_free[0].y * rows[1].ny,
+                          -v_free[1].y * rows[2].ny};
+    double rr = 0, qq = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double r = std::min(u[k] + rows[k].bias, rows[k].p / rows[k].w_inv), q = uf[k] + rows[k].bias;
+      rr += r * r;
+      qq += q * q;
+    }
+    return std::sqrt(rr / qq);
+  };
+  for (int k = 0; k < 3; ++k) rows[k].p = p[k];
+  std::vector<Vec2> v = velocities();
+  const ContactError e = contactError(rows, v, inv_mass);
+  EXPECT_GT(e.rel_l2, 0.0);
+  EXPECT_NEAR(e.rel_l2, direct(v), 1e-12 * direct(v));
+  const ContactError e2 = contactError(rows, v);
+  EXPECT_EQ(e2.rel_l2, -1.0);
+  EXPECT_EQ(e2.max_abs, e.max_abs);
+  EXPECT_EQ(e2.rms, e.rms);
+  for (ContactRow &r : rows) r.p = 0;
+  v = velocities();
+  EXPECT_EQ(contactError(rows, v, inv_mass).rel_l2, 1.0) << "every q < 0, no impulse: r = q";
+  EXPECT_EQ(contactError(std::span<const ContactRow>(), v, inv_mass).rel_l2, 0.0) << "no rows";
+
+  // The disc at rest on the floor, p = m g h: the exact solution of its row.
+  const double gh = 9.81 * 1e-5, m = 2e-9;
+  const std::vector<ContactRow> disc = {{0, kWallBottom, 0.0f, -1.0f, static_cast<float>(m), 0.0f,
+                                         static_cast<float>(m) * gh}};
+  const std::vector<Vec2> rest = {{0.0, 0.0}};
+  const std::vector<double> disc_inv_mass = {1 / m};
+  EXPECT_EQ(contactError(disc, rest, disc_inv_mass).rel_l2, 0.0);
+
+  // A chain of grains on the floor, rows over several 4096-row chunks, impulses and velocities of
+  // both signs: the serial free-velocity pass and the chunked sums give the same bits for any worker
+  // count.
+  constexpr int kGrains = 10000;
+  std::vector<ContactRow> chain;
+  std::vector<Vec2> vc(kGrains);
+  std::vector<double> imc(kGrains);
+  for (int k = 0; k < kGrains; ++k) {
+    const double s = std::sin(0.37 * k), c = std::cos(1.13 * k);
+    imc[k] = 1 / (m * (1 + 0.5 * s * s));
+    vc[k] = {1e-4 * s, -gh + 1e-4 * c};
+    const float wf = static_cast<float>(m / 3);
+    if (k + 1 < kGrains) chain.push_back({k, k + 1, 1.0f, 0.0f, wf, static_cast<float>(1e-4 * c), (1 + s) * m * gh});
+    chain.push_back({k, kWallBottom, 0.0f, -1.0f, wf, 0.0f, (1 + c) * m * gh});
+  }
+  ASSERT_GT(chain.size(), 3u * 4096u);
+  const ContactError c1 = withWorkers(1, [&] { return contactError(chain, vc, imc); });
+  const ContactError c3 = withWorkers(3, [&] { return contactError(chain, vc, imc); });
+  EXPECT_GT(c1.rel_l2, 0.0);
+  EXPECT_EQ(std::memcmp(&c1, &c3, sizeof c1), 0) << "the error must not depend on the worker count";
+
+  // The settling heap solved to a tight tolerance from zero impulses: a small relative error.
+  const World heap = settlingHeap();
+  std::vector<ContactRow> rs = heap.contacts.rows;
+  for (ContactRow &r : rs) r.p = 0;
+  std::vector<Vec2> vs = heap.grains.v;
+  for (Vec2 &u : vs) u.y -= 9.81 * heap.scene.time.h;  // the free fall of one step
+  ContactSolveParams prm;
+  prm.tolerance = 1e-9;
+  prm.max_sweeps = 100000;
+  prm.relaxation = 1.0;
+  const ContactSolveStats st = ColouredGS().solve(rs, std::get<ColourLayout>(heap.contacts.layout), vs,
+                                                  heap.grains.inv_mass, prm);
+  EXPECT_TRUE(st.converged);
+  const ContactError eh = contactError(rs, vs, heap.grains.inv_mass);
+  std::printf("heap, %zu rows, tolerance 1e-9: ||r|| / ||q|| = %.3e\n", rs.size(), eh.rel_l2);
+  EXPECT_LT(eh.rel_l2, 1e-6);
+}
 }  // namespace
 }  // namespace gg
 

@@ -36,16 +36,17 @@ std::vector<std::string> lines(const std::string &text) {
 
 TEST(Series, HeaderDocumentsEveryColumn) {
   const auto dry = lines(seriesHeader(false));
-  ASSERT_EQ(dry.size(), 12u);
+  ASSERT_EQ(dry.size(), 13u);
   EXPECT_EQ(dry.back(), "t,step,n_grains,n_contacts,sweeps,residual,kinetic_energy,mean_vy,max_overlap,"
-                        "contact_error_max,contact_error_rms");
+                        "contact_error_max,contact_error_rms,contact_error_rel_l2");
   EXPECT_EQ(dry[0].rfind("# t: s, ", 0), 0u) << dry[0];
   EXPECT_EQ(dry[6].rfind("# kinetic_energy: J, ", 0), 0u) << dry[6];
   const auto gas = lines(seriesHeader(true));
-  ASSERT_EQ(gas.size(), 16u);
+  ASSERT_EQ(gas.size(), 17u);
   EXPECT_EQ(gas.back(), dry.back() + ",p_bottom,p_top,gas_mass_drift,pressure_iters");
   EXPECT_EQ(dry[9].rfind("# contact_error_max: m/s, ", 0), 0u) << dry[9];
-  EXPECT_EQ(gas[11].rfind("# p_bottom: Pa, ", 0), 0u) << gas[11];
+  EXPECT_EQ(dry[11].rfind("# contact_error_rel_l2: -, ", 0), 0u) << dry[11];
+  EXPECT_EQ(gas[12].rfind("# p_bottom: Pa, ", 0), 0u) << gas[12];
 }
 
 TEST(Series, RowsReadBackExactly) {
@@ -59,7 +60,7 @@ TEST(Series, RowsReadBackExactly) {
   o.kinetic_energy = 2.0 / 7.0 * 1e-9;
   o.mean_vy = -1.0 / 9.0;
   o.max_overlap = 1e-7 / 3.0;
-  o.contact_error = {1e-6 / 7.0, 1e-8 / 11.0};
+  o.contact_error = {1e-6 / 7.0, 1e-8 / 11.0, 1e-3 / 13.0};
   o.gas_mass = 1.5;
   o.p_bottom = 12.25;
   const auto fields = [](const std::string &row) {
@@ -69,7 +70,7 @@ TEST(Series, RowsReadBackExactly) {
     return v;
   };
   const auto v = fields(seriesRow(o, true, 1.0));
-  ASSERT_EQ(v.size(), 15u);
+  ASSERT_EQ(v.size(), 16u);
   EXPECT_EQ(v[0], o.t);
   EXPECT_EQ(v[1], 30000);
   EXPECT_EQ(v[5], o.residual);
@@ -78,9 +79,10 @@ TEST(Series, RowsReadBackExactly) {
   EXPECT_EQ(v[8], o.max_overlap);
   EXPECT_EQ(v[9], o.contact_error.max_abs);
   EXPECT_EQ(v[10], o.contact_error.rms);
-  EXPECT_EQ(v[11], 12.25);
-  EXPECT_DOUBLE_EQ(v[13], 0.5);  // gas_mass_drift = 1.5 / 1 - 1
-  EXPECT_EQ(fields(seriesRow(o, false, 0)).size(), 11u);
+  EXPECT_EQ(v[11], o.contact_error.rel_l2);
+  EXPECT_EQ(v[12], 12.25);
+  EXPECT_DOUBLE_EQ(v[14], 0.5);  // gas_mass_drift = 1.5 / 1 - 1
+  EXPECT_EQ(fields(seriesRow(o, false, 0)).size(), 12u);
 }
 
 Scene smallDryScene() {

@@ -5,25 +5,30 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "solvers/contact/gauss_seidel.hpp"
 
 namespace gg {
 
-ContactError contactError(std::span<const ContactRow> rows, std::span<const Vec2> v) {
+namespace {
+// max |r_k| and rms of r_k at v and, with v_free, ||r||_2 / ||q||_2 with q_k = u_k(v_free) + b_k.
+ContactError evaluate(std::span<const ContactRow> rows, const Vec2 *vp, const Vec2 *free) {
   ContactError e;
   const std::size_t n = rows.size();
-  if (n == 0) return e;
+  if (n == 0) {
+    if (free) e.rel_l2 = 0.0;
+    return e;
+  }
   // Chunk bounds depend only on n: the result does not depend on the worker count.
   constexpr std::size_t kChunk = 4096;
   const std::size_t chunks = (n + kChunk - 1) / kChunk;
-  std::vector<double> max_abs(chunks, 0.0), sum_sq(chunks, 0.0);
+  std::vector<double> max_abs(chunks, 0.0), sum_sq(chunks, 0.0), sum_q(free ? chunks : 0, 0.0);
   const ContactRow *rp = rows.data();
-  const Vec2 *vp = v.data();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks), [&](const tbb::blocked_range<std::size_t> &rc) {
     for (std::size_t c = rc.begin(); c < rc.end(); ++c) {
-      double m = 0, s = 0;
+      double m = 0, s = 0, sq = 0;
       for (std::size_t k = c * kChunk, end = std::min(n, k + kChunk); k < end; ++k) {
         const ContactRow &r = rp[k];
         const double gap_rate = normalVelocity(r, vp) + r.bias;    // u_k + b_k (m/s)
@@ -31,18 +36,51 @@ ContactError contactError(std::span<const ContactRow> rows, std::span<const Vec2
         const double res = std::min(gap_rate, push);
         m = std::max(m, std::fabs(res));
         s += res * res;
+        if (free) {
+          const double q = normalVelocity(r, free) + r.bias;       // q_k (m/s)
+          sq += q * q;
+        }
       }
       max_abs[c] = m;
       sum_sq[c] = s;
+      if (free) sum_q[c] = sq;
     }
   });
-  double sq = 0;
+  double rr = 0, qq = 0;
   for (std::size_t c = 0; c < chunks; ++c) {
     e.max_abs = std::max(e.max_abs, max_abs[c]);
-    sq += sum_sq[c];
+    rr += sum_sq[c];
+    if (free) qq += sum_q[c];
   }
-  e.rms = std::sqrt(sq / static_cast<double>(n));
+  e.rms = std::sqrt(rr / static_cast<double>(n));
+  if (free) {
+    // q = 0 with r != 0 has no finite relative error; report it as such rather than an absolute one.
+    if (qq > 0) e.rel_l2 = std::sqrt(rr / qq);
+    else e.rel_l2 = rr > 0 ? std::numeric_limits<double>::infinity() : 0.0;
+  }
   return e;
+}
+}  // namespace
+
+ContactError contactError(std::span<const ContactRow> rows, std::span<const Vec2> v) {
+  return evaluate(rows, v.data(), nullptr);
+}
+
+ContactError contactError(std::span<const ContactRow> rows, std::span<const Vec2> v, std::span<const double> inv_mass) {
+  // v_free = v - M^-1 J^T p: undo applyImpulse row by row, in row order, so the bits do not depend
+  // on the worker count.
+  std::vector<Vec2> free(v.begin(), v.end());
+  for (const ContactRow &r : rows) {
+    const double ai = r.p * inv_mass[r.i];
+    free[r.i].x += ai * r.nx;
+    free[r.i].y += ai * r.ny;
+    if (r.j >= 0) {
+      const double aj = r.p * inv_mass[r.j];
+      free[r.j].x -= aj * r.nx;
+      free[r.j].y -= aj * r.ny;
+    }
+  }
+  return evaluate(rows, v.data(), free.data());
 }
 
 }  // namespace gg

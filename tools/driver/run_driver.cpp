@@ -325,11 +325,12 @@ std::string RunDriver::summaryText() const {
                      incidents(s.sweep_cap));
   if (w_.scene.contacts.enabled && !w_.contacts.rows.empty()) {
     // In units of g h, the velocity one step of gravity adds: what the error compares with.
-    const ContactError e = contactError(w_.contacts.rows, w_.grains.v);
+    const ContactError e = contactError(w_.contacts.rows, w_.grains.v, w_.grains.inv_mass);
     const double gh = w_.scene.gravity.enabled ? w_.scene.gravity.g * w_.scene.time.h : 0.0;
     const std::string rel = gh > 0 ? fmt::format(" = {:.3g} g h", e.max_abs / gh) : std::string();
-    out += fmt::format("gasgrain:   contact error of the last step: max {:.3g} m/s{}, rms {:.3g} m/s (docs/MODEL.md §6.4)\n",
-                       e.max_abs, rel, e.rms);
+    out += fmt::format("gasgrain:   contact error of the last step: max {:.3g} m/s{}, rms {:.3g} m/s, "
+                       "||r|| / ||q|| {:.3g} (docs/MODEL.md §6.4)\n",
+                       e.max_abs, rel, e.rms, e.rel_l2);
   }
   if (const ContactSettings &cs = w_.scene.contacts; cs.adaptive_relaxation) {
     const RelaxationControl &r = w_.contacts.relax;
