@@ -1,5 +1,6 @@
 # gasgrain_io: everything that touches files — scene TOML, packing files, snapshots (HDF5 + XDMF),
-# PNG frames, series.csv, checkpoints of a World, run directories — and the built-in scenes.
+# PNG frames, series.csv, checkpoints of a World, run directories, the project's JSON files — and the
+# built-in scenes.
 file(GLOB io_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(gasgrain_io STATIC ${io_sources})
 target_link_libraries(gasgrain_io

@@ -20,12 +20,12 @@
 #include <vector>
 
 #include "io/atomic_file.hpp"
+#include "io/json.hpp"
 #include "io/run_dir.hpp"
 #include "io/scene_file.hpp"
 #include "engine/world.hpp"
 #include "tools/analysis/analyze_run.hpp"
 #include "tools/gasgrain/commands.hpp"
-#include "tools/gasgrain/study_json.hpp"
 #include "tools/gasgrain/study_plan.hpp"
 #include "tools/gasgrain/study_runner.hpp"
 #include "tools/gasgrain/study_table.hpp"

@@ -11,7 +11,7 @@
 #include <string>
 
 #include "core/scene.hpp"
-#include "tools/gasgrain/study_json.hpp"
+#include "io/json.hpp"
 
 namespace gg::study {
 

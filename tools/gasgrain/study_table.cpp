@@ -13,7 +13,7 @@
 
 #include "io/atomic_file.hpp"
 #include "engine/world.hpp"
-#include "tools/gasgrain/study_json.hpp"
+#include "io/json.hpp"
 #include "tools/gasgrain/study_runner.hpp"
 
 namespace gg::study {

@@ -1,7 +1,8 @@
 #pragma once
-// A small JSON value for the study's own files (study.json, run_summary.json) and for reading the
-// analysis' summary.json: objects keep their key order, numbers are doubles, NaN and infinities are
-// written as null (JSON has no other spelling for them) and read back as NaN.
+// A small JSON value for the project's own files (a study's study.json, run_summary.json, a stored
+// state's sidecar) and for reading the analysis' summary.json: objects keep their key order, numbers
+// are doubles, NaN and infinities are written as null (JSON has no other spelling for them) and read
+// back as NaN.
 #include <cmath>
 #include <cstddef>
 #include <limits>
@@ -10,7 +11,7 @@
 #include <utility>
 #include <vector>
 
-namespace gg::study {
+namespace gg {
 
 class Json {
  public:
@@ -78,4 +79,4 @@ class Json {
 // Reads and parses a JSON file; throws std::runtime_error naming the file.
 Json readJsonFile(const std::string &path);
 
-}  // namespace gg::study
+}  // namespace gg

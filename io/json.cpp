@@ -1,4 +1,4 @@
-#include "tools/gasgrain/study_json.hpp"
+#include "io/json.hpp"
 
 #include <fmt/format.h>
 
@@ -7,7 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
-namespace gg::study {
+namespace gg {
 
 namespace {
 
@@ -233,4 +233,4 @@ Json readJsonFile(const std::string &path) {
   return Json::parse(ss.str(), path);
 }
 
-}  // namespace gg::study
+}  // namespace gg
