@@ -1,6 +1,7 @@
 #pragma once
-// Helpers shared by bench_contacts.cpp and bench_step.cpp: the stored packings (read from the packing
-// cache, never made here), the built-in scene each one feeds, the TBB worker cap and a stopwatch.
+// Helpers shared by bench_contacts.cpp, bench_step.cpp and bench_states.cpp: the stored packings
+// (read from the packing cache, never made here), the built-in scene each one feeds, the TBB worker
+// cap and a stopwatch.
 //
 // The benchmarks never generate a packing: making pack-paper takes ~25 min on 2 cores, a side effect a
 // benchmark must not have. A missing packing is an error that names the command that makes it.
@@ -24,6 +25,7 @@
 #include "io/atomic_file.hpp"
 #include "io/packing_file.hpp"
 #include "tools/driver/initial_grains.hpp"
+#include "tools/driver/tile_packing.hpp"
 #include "io/scene_file.hpp"
 #include "engine/world.hpp"
 
@@ -75,35 +77,8 @@ inline const Packing &storedPacking(const std::string &name) {
   return cache.emplace(name, std::move(p)).first->second;
 }
 
-// n x n copies of a packing made in a cell of width W (meta.cell_width): copy (a, b) is shifted by
-// (a W, b top), top = the highest grain top of the packing. Copies side by side meet where the
-// packing met its side walls, and each row of copies rests on the free surface of the one below: no
-// overlaps by construction (gaps where the free surface is rough). Contacts are copied with the
-// grains (for warm starts; a copy's wall contacts that are no longer at a wall find no row).
-inline Packing tilePacking(const Packing &pk, int n) {
-  const Grains &g = pk.grains;
-  double top = 0;
-  for (std::size_t i = 0; i < g.size(); ++i) top = std::max(top, g.x[i].y + g.radius[i]);
-  Packing out;
-  out.meta = pk.meta;
-  out.meta.cell_width = n * pk.meta.cell_width;
-  out.meta.cell_height = n * pk.meta.cell_height;
-  out.grains.density = g.density;
-  const auto count = static_cast<int32_t>(g.size());
-  for (int b = 0; b < n; ++b)
-    for (int a = 0; a < n; ++a) {
-      const int32_t offset = (b * n + a) * count;
-      for (std::size_t i = 0; i < g.size(); ++i)
-        out.grains.add({g.x[i].x + a * pk.meta.cell_width, g.x[i].y + b * top}, g.radius[i]);
-      for (std::size_t k = 0; k < pk.contacts.p.size(); ++k) {
-        out.contacts.i.push_back(pk.contacts.i[k] + offset);
-        out.contacts.j.push_back(pk.contacts.j[k] >= 0 ? pk.contacts.j[k] + offset : pk.contacts.j[k]);
-        out.contacts.p.push_back(pk.contacts.p[k]);
-      }
-    }
-  out.meta.count = out.grains.size();
-  return out;
-}
+// tilePacking lives with the run driver, which makes the stored hard states from tilings too.
+using gg::tilePacking;
 
 // A packing named as GASGRAIN_BENCH_PACKING names it: "pack-paper", "pack-small", or a tiling
 // "pack-small-4x4" (n x n copies of a stored packing, tilePacking; 4x4 of pack-small is 156 800 grains

@@ -10,9 +10,10 @@
 //   627k   flip-small in the 640k cell and grid with pack-small tiled 8 x 8 (627 200 grains)
 //          (the last two: stand-ins for 160k and 640k that need only pack-small)
 //
-// Tiling (bench::tilePacking): copies side by side at multiples of the packing's cell width, the upper row of
-// copies shifted up by the packing's column top so it rests on the lower one; then the scene places
-// the tiled grains as it places a stored packing (flip about the cell centre).
+// Tiling (tilePacking, tools/driver/tile_packing.hpp): copies side by side at multiples of the
+// packing's cell width, the upper row of copies shifted up by the packing's column top so it rests
+// on the lower one; then the scene places the tiled grains as it places a stored packing (flip
+// about the cell centre).
 //
 // State: per size, the size's scene (without GASGRAIN_BENCH_SET) run from t = 0 for
 // GASGRAIN_BENCH_WARMUP_STEPS steps (default 1000 = 10 ms at h = 1e-5 s; minutes at 160k and 640k),
@@ -94,7 +95,7 @@ struct StepFixture {
 // The grains a size starts from: the stored packing, tiled, placed as the scene places a packing.
 Grains startGrains(const SizeSpec &spec, const Scene &scene) {
   const Packing &pk = bench::storedPacking(spec.packing);
-  Grains g = spec.tiles > 1 ? bench::tilePacking(pk, spec.tiles).grains : pk.grains;
+  Grains g = spec.tiles > 1 ? tilePacking(pk, spec.tiles).grains : pk.grains;
   placePacking(g, scene);
   return g;
 }

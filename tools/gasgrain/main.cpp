@@ -23,6 +23,7 @@ int main(int argc, char **argv) {
   gg::cli::addPackCommand(app);
   gg::cli::addAnalyzeCommand(app);
   gg::cli::addStudyCommand(app);
+  gg::cli::addStateCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError &e) {
