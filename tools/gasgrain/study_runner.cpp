@@ -18,6 +18,7 @@
 #include "tools/driver/run_driver.hpp"
 #include "io/scene_file.hpp"
 #include "engine/world.hpp"
+#include "solvers/contact/contact_error.hpp"
 
 namespace gg::study {
 
@@ -227,6 +228,13 @@ MemberRunResult runMemberIn(const fs::path &dir, const Scene &scene, const Membe
   j.set("pressure_failures", static_cast<double>(s.pressure_failure.count));
   j.set("max_sweeps", w.scene.contacts.max_sweeps);
   j.set("state_hash", fmt::format("{:#018x}", s.state_hash));
+  // The last step's contact error (docs/MODEL.md §6.4): how well that step's contacts were solved.
+  const ContactError ce = contactError(w.contacts.rows, w.grains.v, w.grains.inv_mass);
+  const double gh = w.scene.gravity.g * w.scene.time.h;
+  j.set("contact_error_max_m_s", ce.max_abs);
+  j.set("contact_error_max_gh", gh > 0 ? ce.max_abs / gh : std::nan(""));
+  j.set("contact_error_rms_m_s", ce.rms);
+  j.set("contact_error_rel_l2", ce.rel_l2);
   writeTextAtomically(dir / kRunSummaryFile, j.dump());
 
   MemberRunResult r;
