@@ -143,7 +143,7 @@ TEST(HardStates, CliListsStatesAndRefusesUnknownNames) {
 
   const auto bad = gg::testing_support::gasgrain("state make pile-100 no-such-state", tmp);
   EXPECT_EQ(bad.rc, 2);
-  EXPECT_NE(bad.err.find("no stored state 'no-such-state'"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("no state named 'no-such-state'"), std::string::npos) << bad.err;
   EXPECT_NE(bad.err.find("pile-400"), std::string::npos) << bad.err;
   EXPECT_FALSE(std::filesystem::exists(tmp.path / "cache" / "states" / "pile-100.ckpt"));  // nothing made
 

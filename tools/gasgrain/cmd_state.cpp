@@ -55,7 +55,7 @@ int stateMake(const StateArgs &a) {
     } else if (const HardState *s = findHardState(n)) {
       todo.push_back(s);
     } else {
-      std::cerr << fmt::format("gasgrain state make: error: no stored state '{}'; states: {} (or all)\n", n,
+      std::cerr << fmt::format("gasgrain state make: error: no state named '{}'; the states: {} (or all)\n", n,
                                hardStateNames());
       return 2;
     }
