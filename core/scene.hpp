@@ -56,6 +56,11 @@ struct GrainSettings {
   double remove_above = 0.0;      // crop: drop grains whose centre lies above this height (m); 0 = keep all
   // Labels: horizontal bands of initial position, alternating 0/1, this thick (m); 0 = no labels.
   double band_height = 0.0;
+  // Ensembles of equivalent runs: each initial grain's centre moves by perturbation * d_i * (a, b),
+  // a, b uniform in [-1, 1) from perturbation_seed, far below any physical scale; 0 = off (-, units
+  // of the grain's own diameter d_i).
+  double perturbation = 0.0;
+  uint64_t perturbation_seed = 1;  // seed of the perturbation's draws (-)
   std::vector<GrainInit> list;    // source = list
 };
 

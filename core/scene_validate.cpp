@@ -120,6 +120,15 @@ void validateGrainSettings(const Scene &s) {
   nonNegative("grains.trim_depth", g.trim_depth, "m");
   nonNegative("grains.remove_above", g.remove_above, "m", "; 0 keeps all grains");
   nonNegative("grains.band_height", g.band_height, "m", "; 0 = no band labels");
+  // Far below any physical scale: 1e-3 d is the default overlap tolerance, so a perturbed packing
+  // stays a valid input.
+  inRange("grains.perturbation", g.perturbation, 0, 1e-3, false, false, "d, the grain's own diameter; 0 = off");
+  if (g.perturbation_seed > static_cast<uint64_t>(INT64_MAX))
+    refuse("grains.perturbation_seed", std::to_string(g.perturbation_seed),
+           fmt::format("must be an integer in [0, {}] (-), a TOML integer", INT64_MAX));
+  if (g.perturbation > 0 && g.source == GrainSource::Rain)
+    refuse("grains.perturbation", num(g.perturbation),
+           "must be 0 with source = \"rain\": a raining run has no grains at t = 0 to perturb (vary grains.seed instead)");
   switch (g.source) {
     case GrainSource::Packing:
       if (g.packing_file.empty())

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fmt/format.h>
 #include <limits>
+#include <random>
 
 #include "engine/world.hpp"
 
@@ -34,6 +35,19 @@ void assignBandLabels(Grains &g, double band_height) {
   if (band_height <= 0) return;
   for (std::size_t i = 0; i < g.size(); ++i)
     g.label[i] = static_cast<int32_t>(std::floor(g.x[i].y / band_height)) % 2;
+}
+
+void perturbGrains(Grains &g, const GrainSettings &s) {
+  if (s.perturbation == 0) return;  // off: the positions, and so every state hash, stay as they were
+  // mt19937_64's output sequence is fixed by the standard and this conversion is exact, unlike the
+  // standard distributions: the same seed gives the same positions with any standard library.
+  std::mt19937_64 rng(s.perturbation_seed);
+  auto symmetric = [&rng] { return static_cast<double>(rng() >> 11) * 0x1.0p-52 - 1.0; };  // [-1, 1), exact
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    const double amp = s.perturbation * 2 * g.radius[i];
+    const double a = symmetric(), b = symmetric();
+    g.x[i] += Vec2{amp * a, amp * b};
+  }
 }
 
 static Grains latticeGrains(const Scene &s) {
@@ -73,6 +87,7 @@ Grains generateGrains(const Scene &s) {
       throw SceneError("grains.source", "packing", "packing files are read by engine/io (initialGrains)");
   }
   assignBandLabels(g, s.grains.band_height);
+  perturbGrains(g, s.grains);
   return g;
 }
 
@@ -206,6 +221,7 @@ void placePacking(Grains &g, const Scene &s) {
     g.v[i] = {};
     g.id[i] = static_cast<uint32_t>(i);
   }
+  perturbGrains(g, s.grains);
 }
 
 void diameterStats(const Grains &g, const Scene &s, double &d_max, double &d_mean) {

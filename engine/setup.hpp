@@ -26,6 +26,10 @@ Grains depositGrains(const Scene &s);
 void releaseRainBatch(World &w);
 // Places a stored packing into the scene's cell (transform, crop, labels); velocities zeroed.
 void placePacking(Grains &g, const Scene &s);
+// Moves each grain's centre by grains.perturbation * d_i * (a, b), a and b uniform in [-1, 1), drawn in
+// grain order from std::mt19937_64(grains.perturbation_seed); nothing when the perturbation is 0.
+// Applied to the initial grains of every source (generateGrains, placePacking).
+void perturbGrains(Grains &g, const GrainSettings &s);
 // Assigns band labels (alternating 0/1 by initial height) when scene.grains.band_height > 0.
 void assignBandLabels(Grains &g, double band_height);
 // Throws SceneError naming the grain (`what` names where grains came from) when a grain is not

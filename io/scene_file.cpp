@@ -398,6 +398,8 @@ const std::vector<Field> &fields() {
       field("grains", "trim_depth", &S::grains, &GrainSettings::trim_depth, "m"),
       field("grains", "remove_above", &S::grains, &GrainSettings::remove_above, "m"),
       field("grains", "band_height", &S::grains, &GrainSettings::band_height, "m"),
+      field("grains", "perturbation", &S::grains, &GrainSettings::perturbation, "d"),
+      field("grains", "perturbation_seed", &S::grains, &GrainSettings::perturbation_seed),
       field("grains", "list", &S::grains, &GrainSettings::list),
       field("rain", "batch", &S::rain, &RainSettings::batch),
       field("rain", "interval", &S::rain, &RainSettings::interval, "s"),

@@ -242,6 +242,9 @@ TEST(SceneValidate, EveryRangeErrorNamesFieldValueAndAllowedRange) {
       {{"grains.lattice_spacing=0.9"}, "grains.lattice_spacing", ">= 1"},
       {{"grains.overlap_tolerance=-0.1"}, "grains.overlap_tolerance", "[0, 0.5]"},
       {{"grains.trim_depth=-1e-3"}, "grains.trim_depth", ">= 0 (m)"},
+      {{"grains.perturbation=2e-3"}, "grains.perturbation", "[0, 0.001] (d, the grain's own diameter"},
+      {{"grains.perturbation=-1e-9"}, "grains.perturbation", "[0, 0.001]"},
+      {{"grains.source=rain", "grains.perturbation=1e-9"}, "grains.perturbation", "no grains at t = 0"},
       {{"rain.batch=0"}, "rain.batch", "[1, "},
       {{"rain.interval=0"}, "rain.interval", "> 0 (s)"},
       {{"grains.source=rain", "rain.release_band=1e-4"}, "rain.release_band", "> grains.d_max"},
@@ -367,6 +370,8 @@ Scene everyFieldChanged() {
   g.trim_depth = 5e-4;
   g.remove_above = 0.01;
   g.band_height = 2e-3;
+  g.perturbation = 1e-9;
+  g.perturbation_seed = 9007199254740995ull;  // not a double either
   g.list = {{0.001, 0.002, 1.4e-4, 0.1, -0.2, 7}, {std::numbers::pi * 1e-3, 0.003, 1.5e-4, 0, 0, -1}};
   s.rain = {17, 0.02, 3e-3, 0.05, 2e-4, 3.5};
   s.gravity = {false, 9.80665};
@@ -449,6 +454,8 @@ TEST(SceneFile, RoundTripReproducesEveryField) {
   EXPECT_EQ(r.cell.width, v.cell.width);
   EXPECT_EQ(r.grains.seed, v.grains.seed);
   EXPECT_EQ(r.grains.overlap_tolerance, v.grains.overlap_tolerance);
+  EXPECT_EQ(r.grains.perturbation, 1e-9);
+  EXPECT_EQ(r.grains.perturbation_seed, 9007199254740995ull);
   EXPECT_EQ(r.grains.transform, PackingTransform::FlipTrim);
   ASSERT_EQ(r.grains.list.size(), 2u);
   EXPECT_EQ(r.grains.list[1].x, std::numbers::pi * 1e-3);

@@ -1,7 +1,8 @@
 // `gasgrain study NAME`: runs the member runs of one study (study_plan.hpp) in this process, skipping
 // those already complete and continuing interrupted ones from their checkpoints, then analyses them
 // (gasgrain analyze's library), writes the study's table (study_table.hpp) and draws its figures
-// (tools/plots/plot_study.py, compare_runs.py). docs/STUDIES.md describes every study.
+// (tools/plots/plot_study.py, compare_runs.py; ensemble.py: the spread across an ensemble).
+// docs/STUDIES.md describes every study.
 // Everything that can be refused (the study, --only, --set, a member directory holding another run)
 // is checked before anything is written. SIGINT / SIGTERM stop the running member cleanly after its
 // current step (outputs and a checkpoint written); `--resume` continues from there.
@@ -74,6 +75,8 @@ struct StudyArgs {
   int threads = 0;
   bool resume = false, dry_run = false, no_plots = false, quiet = false;
   std::vector<std::string> only, sets;
+  int members = 0;  // ensemble: --members (members_given says whether it was given)
+  bool members_given = false;
 };
 
 const char *kindName(StudyKind k) {
@@ -122,6 +125,7 @@ Json planJson(const StudyPlan &plan, const StudyArgs &a) {
   Json only = Json::array();
   for (const std::string &s : a.only) only.push(s);
   opts.set("only", std::move(only));
+  opts.set("members", a.members_given ? Json(a.members) : Json());
   j.set("options", std::move(opts));
   Json strips = Json::array();
   for (double t : plan.strip_times) strips.push(t);
@@ -190,6 +194,11 @@ StudyArgs withStoredOptions(StudyArgs a, const Json &study) {
     for (const Json &x : o->find("sets")->items()) a.sets.push_back(x.string());
   if (a.only.empty() && o->find("only"))
     for (const Json &x : o->find("only")->items()) a.only.push_back(x.string());
+  // --members belongs to the ensemble: another study in DIR is refused as such, not for its --members.
+  if (!a.members_given && o->numberAt("members") > 0 && study.stringAt("study") == a.name) {
+    a.members = static_cast<int>(o->numberAt("members"));
+    a.members_given = true;
+  }
   return a;
 }
 
@@ -216,6 +225,8 @@ int studyCommand(StudyArgs a) {
     o.threads = a.threads;
     o.sets = a.sets;
     o.only = a.only;
+    o.members = a.members;
+    o.members_given = a.members_given;
     plan = makePlan(o);
     runs = uniqueRuns(plan);
     for (const StudyMember *m : runs) scenes.push_back(memberScene(plan, *m));
@@ -389,6 +400,7 @@ int studyCommand(StudyArgs a) {
   }
 
   // 6. The table and the figures.
+  bool ensemble_failed = false;
   TableFiles table;
   try {
     table = writeStudyTable(plan, dir);
@@ -402,6 +414,15 @@ int studyCommand(StudyArgs a) {
   if (!a.no_plots) {
     if (plan.kind != StudyKind::Physics) {
       runPlotScript("plot_study.py", shellQuoted(dir.string()));
+    } else if (plan.ensemble) {
+      // The spread across the members (ensemble.json, figures) in the study directory.
+      std::vector<std::string> dirs;
+      for (const StudyMember *m : runs)
+        if (analysisCurrent(dir / m->dir)) dirs.push_back(shellQuoted((dir / m->dir).string()));
+      if (dirs.size() >= 2)
+        ensemble_failed = !runPlotScript("ensemble.py", fmt::format("--out {} {}", shellQuoted(dir.string()), joined(dirs)));
+      else
+        std::cerr << fmt::format("gasgrain study: {} analysed member(s): no ensemble summary (it needs 2)\n", dirs.size());
     } else if (runs.size() >= 2) {
       std::vector<std::string> dirs, labels;
       for (const StudyMember *m : runs)
@@ -419,7 +440,7 @@ int studyCommand(StudyArgs a) {
       }
     }
   }
-  if (failed + analysis_failed > 0) return 1;
+  if (failed + analysis_failed > 0 || ensemble_failed) return 1;
   return stopped_by_rule > 0 ? 3 : 0;
 }
 
@@ -430,7 +451,7 @@ void addStudyCommand(CLI::App &app) {
   std::string names;
   for (const auto &[n, d] : studyNames()) names += fmt::format("\n  {:<12} {}", n, d);
   CLI::App *cmd = app.add_subcommand("study", "Run, analyse and tabulate one study of the set (docs/STUDIES.md)");
-  cmd->add_option("name", args->name, "The study: main, density, interfaces, restitution, bands, solvers, accuracy")
+  cmd->add_option("name", args->name, "The study: main, density, interfaces, restitution, bands, ensemble, solvers, accuracy")
       ->required()
       ->type_name("NAME");
   cmd->add_flag("--small", args->small,
@@ -452,7 +473,9 @@ void addStudyCommand(CLI::App &app) {
   cmd->add_option("--set", args->sets, "Override a scene field in every member run, before the member's own overrides")
       ->type_name("SECTION.KEY=VALUE")
       ->allow_extra_args(false);
-  cmd->add_flag("--no-plots", args->no_plots, "No figures (plot_run.py, compare_runs.py, plot_study.py)");
+  CLI::Option *members =
+      cmd->add_option("--members", args->members, "ensemble: the number of members m01 .. mNN [default: 8]")->type_name("N");
+  cmd->add_flag("--no-plots", args->no_plots, "No figures and no python (plot_run.py, compare_runs.py, plot_study.py, ensemble.py)");
   cmd->add_flag("--quiet,-q", args->quiet, "No progress lines (the table and errors are still printed)");
   cmd->footer("Studies:" + names +
               "\nEach member is a run directory in DIR (as `gasgrain run` writes it) with run_summary.json; DIR/study.json "
@@ -463,8 +486,10 @@ void addStudyCommand(CLI::App &app) {
               "  gasgrain study main --small\n"
               "  gasgrain study solvers --until 0.005 --threads 2\n"
               "  gasgrain study accuracy --dry-run\n"
+              "  gasgrain study ensemble --small --members 8\n"
               "  gasgrain study restitution --small --resume");
-  cmd->callback([args] {
+  cmd->callback([args, members] {
+    args->members_given = members->count() > 0;
     const int rc = studyCommand(*args);  // a copy: --resume may fill options from study.json
     if (rc != 0) throw CLI::RuntimeError(rc);
   });

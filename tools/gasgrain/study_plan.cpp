@@ -29,6 +29,11 @@ constexpr double kRestitutionEnd = 0.25;  // the paper's Fig. 20 times are 0.125
 // The small comparison studies (density, interfaces, restitution, bands) end at the small main run's
 // breakthrough: nucleation, growth and the first bubbles, 2-8 minutes per member on one core.
 constexpr double kComparisonEndSmall = 0.15;
+// The ensemble: the main run's end times (s), and its perturbation (units of the grain's own
+// diameter), some 1e-13 m: far below every physical scale, so that the members are equivalent runs.
+constexpr double kEnsembleEnd = 0.7, kEnsembleEndSmall = 0.3;
+constexpr double kEnsemblePerturbation = 1e-9;
+constexpr int kEnsembleMaxMembers = 999;
 
 // "1e-2" for 0.01, "2.5e-6" for 2.5e-6: short names for directories and labels.
 std::string sci(double x) {
@@ -91,6 +96,27 @@ void physics(Builder &b, const StudyOptions &o) {
     p.summary = s ? "the banded run, small: glass 210 um grains in 2 mm coloured bands (bands-small) to 0.15 s"
                   : "the banded run: glass 210 um grains in 2 mm coloured bands (bands) to 0.7 s";
     b.add("bands", "bands", "bands", s ? "bands-small" : "bands");
+  }
+}
+
+void ensemble(Builder &b, const StudyOptions &o) {
+  StudyPlan &p = b.plan;
+  p.kind = StudyKind::Physics;
+  p.ensemble = true;
+  p.until = o.small ? kEnsembleEndSmall : kEnsembleEnd;
+  const int n = o.members_given ? o.members : kEnsembleMembers;
+  if (n < 1 || n > kEnsembleMaxMembers)
+    throw std::invalid_argument(fmt::format("--members {}: an ensemble needs at least 1 member and at most {}", n,
+                                            kEnsembleMaxMembers));
+  const std::string scene = o.small ? "flip-small-long" : "flip";
+  p.summary = fmt::format("ensemble: {} runs of {} whose initial grains differ by {} d (seeds 1 .. {}), to {} s", n, scene,
+                          kEnsemblePerturbation, n, p.until);
+  const int width = std::max<int>(2, static_cast<int>(std::to_string(n).size()));
+  for (int k = 1; k <= n; ++k) {
+    StudyMember &m = b.add(fmt::format("m{:0{}}", k, width), "ensemble", fmt::format("seed {}", k), scene,
+                           {fmt::format("grains.perturbation={}", kEnsemblePerturbation),
+                            fmt::format("grains.perturbation_seed={}", k)});
+    m.value = k;
   }
 }
 
@@ -182,6 +208,7 @@ std::vector<std::pair<std::string, std::string>> studyNames() {
           {"interfaces", "initial interfaces A, B, C (--small: to 0.15 s)"},
           {"restitution", "e = 1.0, 0.95, 0.8, 0.5, 0.2, 0.05 to 0.25 s (--small: to 0.15 s)"},
           {"bands", "the banded run (bands; --small: bands-small to 0.15 s)"},
+          {"ensemble", "equivalent runs of the main scene, perturbed by 1e-9 d (--members N, default 8; 0.7 s; --small: 0.3 s)"},
           {"solvers", "contact and pressure solvers: time per step, sweeps, differences (flip-small, 10 ms)"},
           {"accuracy", "accuracy knobs alone: cost against error (flip-small, 50 ms)"}};
 }
@@ -206,8 +233,11 @@ StudyPlan makePlan(const StudyOptions &o) {
   StudyPlan &p = b.plan;
   p.name = o.name;
   p.small = o.small;
+  if (o.members_given && o.name != "ensemble")
+    throw std::invalid_argument(fmt::format("--members applies to the ensemble study only, not to '{}'", o.name));
   if (o.name == "solvers") solvers(b, o);
   else if (o.name == "accuracy") accuracy(b, o);
+  else if (o.name == "ensemble") ensemble(b, o);
   else {
     physics(b, o);
     if (p.members.empty()) {

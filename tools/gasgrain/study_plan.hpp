@@ -37,6 +37,8 @@ struct StudyOptions {
   int threads = 0;                      // 0: all cores
   std::vector<std::string> sets;        // applied to every member first
   std::vector<std::string> only;        // run only these member directories (empty: all)
+  int members = 0;                      // ensemble: number of members; 0 = not given (the default)
+  bool members_given = false;           // --members was given (only the ensemble takes it)
 };
 
 struct StudyPlan {
@@ -49,6 +51,7 @@ struct StudyPlan {
   std::vector<std::string> sets;        // the study's --set, before each member's own
   std::vector<StudyMember> members;     // table rows, in order
   std::vector<double> strip_times;      // compare_runs.py --strip-times (s); empty: none
+  bool ensemble = false;                // after the runs: tools/plots/ensemble.py, not compare_runs.py
   const StudyMember *reference() const;  // nullptr when the plan has none (or --only left it out)
 };
 
@@ -60,8 +63,12 @@ inline std::string defaultStudyDir(const std::string &name, bool small) {
 // The studies, in the order `gasgrain study --help` lists them: {name, one-line description}.
 std::vector<std::pair<std::string, std::string>> studyNames();
 
+// Members of `gasgrain study ensemble` when --members is not given.
+constexpr int kEnsembleMembers = 8;
+
 // The plan of a study. Throws std::invalid_argument naming the option for an unknown study, an --only
-// name that is no member (the valid names listed) or a bad --until; SceneError for a bad --set.
+// name that is no member (the valid names listed), a bad --until or --members (or --members for
+// another study); SceneError for a bad --set.
 StudyPlan makePlan(const StudyOptions &opt);
 
 // The member's resolved scene: its built-in scene, the study's --set, its own overrides, and the
