@@ -163,7 +163,10 @@ TEST(EnsembleStudy, TinyEnsembleRunsDistinctMembersAndResumesWithItsMemberCount)
   TempDir tmp("ensemble_tiny");
   const fs::path dir = tmp.path / "e";
   const std::string tiny = " --set grains.source=lattice --set grains.count=200 --threads 1 --no-plots --until 0.0005";
-  testing_support::CliResult r = gasgrain("study ensemble --small --members 2 --out " + q(dir) + tiny, tmp);
+  // Split over two commands, as over two processes: each its own --only, the second with --resume.
+  testing_support::CliResult r = gasgrain("study ensemble --small --members 2 --only m01 --out " + q(dir) + tiny, tmp);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  r = gasgrain("study ensemble --small --members 2 --only m02 --resume --out " + q(dir) + tiny, tmp);
   ASSERT_EQ(r.rc, 0) << r.err;
   auto hashOf = [&](const char *m) {
     const std::string s = slurp(dir / m / "run_summary.json");
@@ -176,10 +179,15 @@ TEST(EnsembleStudy, TinyEnsembleRunsDistinctMembersAndResumesWithItsMemberCount)
   EXPECT_NE(h1, h2);
   EXPECT_NE(slurp(dir / "m02" / "scene.toml").find("perturbation_seed = 2"), std::string::npos);
   EXPECT_NE(slurp(dir / "study.json").find("\"members\": 2"), std::string::npos);
+  // A plain --resume covers both shares (study.json holds their union) and finds them complete.
+  EXPECT_NE(slurp(dir / "study.json").find("\"only\": [\"m02\", \"m01\"]"), std::string::npos) << slurp(dir / "study.json");
   r = gasgrain("study ensemble --small --resume --dry-run --out " + q(dir), tmp);
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.out.find("2 runs for 2 table rows"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("0 steps to run"), std::string::npos) << r.out;
+  r = gasgrain("study ensemble --small --resume --no-plots --out " + q(dir), tmp);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.out.find("0 runs made, 2 skipped"), std::string::npos) << r.out;
   // Another study in the directory is named as such, whatever the stored --members.
   r = gasgrain("study main --small --resume --out " + q(dir), tmp);
   EXPECT_EQ(r.rc, 2);

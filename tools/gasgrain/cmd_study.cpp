@@ -187,15 +187,15 @@ bool analysisCurrent(const fs::path &run) {
 // that `gasgrain study NAME --resume` continues the study as it was started.
 StudyArgs withStoredOptions(StudyArgs a, const Json &study) {
   const Json *o = study.find("options");
-  if (!o) return a;
+  // Another study's options mean nothing here: DIR is refused as holding that study.
+  if (!o || study.stringAt("study") != a.name) return a;
   if (a.until == 0 && o->numberAt("until_s") > 0) a.until = o->numberAt("until_s");
   if (a.threads == 0 && o->numberAt("threads") > 0) a.threads = static_cast<int>(o->numberAt("threads"));
   if (a.sets.empty() && o->find("sets"))
     for (const Json &x : o->find("sets")->items()) a.sets.push_back(x.string());
   if (a.only.empty() && o->find("only"))
     for (const Json &x : o->find("only")->items()) a.only.push_back(x.string());
-  // --members belongs to the ensemble: another study in DIR is refused as such, not for its --members.
-  if (!a.members_given && o->numberAt("members") > 0 && study.stringAt("study") == a.name) {
+  if (!a.members_given && o->numberAt("members") > 0) {
     a.members = static_cast<int>(o->numberAt("members"));
     a.members_given = true;
   }
@@ -320,7 +320,18 @@ int studyCommand(StudyArgs a) {
   // 4. The runs.
   try {
     fs::create_directories(dir);
-    writeTextAtomically(dir / kStudyFile, planJson(plan, a).dump());
+    // A --resume with its own --only (one process's share of the members, say) adds them to the stored
+    // ones, so that a later --resume without --only covers every member the directory was given.
+    StudyArgs stored = a;
+    const Json *was = old.isNull() ? nullptr : old.find("options");
+    was = was ? was->find("only") : nullptr;
+    if (a.resume && was && !a.only.empty()) {
+      if (was->items().empty()) stored.only.clear();  // it holds the whole study already
+      for (const Json &x : was->items())
+        if (!stored.only.empty() && std::find(stored.only.begin(), stored.only.end(), x.string()) == stored.only.end())
+          stored.only.push_back(x.string());
+    }
+    writeTextAtomically(dir / kStudyFile, planJson(plan, stored).dump());
   } catch (const std::exception &e) {
     std::cerr << "gasgrain study: error: " << e.what() << "\n";
     return 1;

@@ -109,8 +109,8 @@ void ensemble(Builder &b, const StudyOptions &o) {
     throw std::invalid_argument(fmt::format("--members {}: an ensemble needs at least 1 member and at most {}", n,
                                             kEnsembleMaxMembers));
   const std::string scene = o.small ? "flip-small-long" : "flip";
-  p.summary = fmt::format("ensemble: {} runs of {} whose initial grains differ by {} d (seeds 1 .. {}), to {} s", n, scene,
-                          kEnsemblePerturbation, n, p.until);
+  p.summary = fmt::format("ensemble: {} runs of {} whose initial grains differ by {} d (seeds 1 .. {})", n, scene,
+                          kEnsemblePerturbation, n);
   const int width = std::max<int>(2, static_cast<int>(std::to_string(n).size()));
   for (int k = 1; k <= n; ++k) {
     StudyMember &m = b.add(fmt::format("m{:0{}}", k, width), "ensemble", fmt::format("seed {}", k), scene,

@@ -161,6 +161,12 @@ def plot_early(out, t, pvals, vvals, early_end, n):
     fig, axes = plt.subplots(1, 2, figsize=(7.5, 3.0))
     plot_band(axes[0], t[keep], pvals[:, keep], "C0", "mean of %d" % n)
     plot_band(axes[1], t[keep], vvals[:, keep], "C1", "mean of %d" % n)
+    # The band may be thinner than the line: say how wide it is.
+    for ax, vals, unit in ((axes[0], pvals, "kPa"), (axes[1], vvals, "mm/s")):
+        std = band(vals[:, keep])[1]
+        if np.isfinite(std).any():
+            ax.text(0.97, 0.5, "largest std %.2g %s" % (np.nanmax(std), unit), transform=ax.transAxes, ha="right",
+                    fontsize=7)
     axes[0].set_ylabel("P(y = 0) - P$_{atm}$ (kPa)")
     axes[1].set_ylabel(r"$\langle v_y \rangle$ (mm/s)")
     axes[0].set_title("(a) bottom pressure", fontsize=9)
@@ -190,7 +196,7 @@ def main(argv=None):
     out = {
         "kind": "gasgrain-ensemble",
         "members": [m["name"] for m in members],
-        "runs": [m["run"] for m in members],
+        "runs": [os.path.relpath(m["run"], args.out) for m in members],  # relative: the folder can move
         "n_members": n,
         "std": "sample standard deviation across the members (n - 1); null with fewer than 2 finite values",
         "series": {},
