@@ -23,6 +23,7 @@
 
 #include "core/hash.hpp"
 #include "io/atomic_file.hpp"
+#include "io/checkpoint.hpp"
 #include "io/packing_file.hpp"
 #include "tools/driver/initial_grains.hpp"
 #include "tools/driver/tile_packing.hpp"
@@ -106,6 +107,15 @@ inline std::string flipSceneOf(const std::string &packing) {
   if (packing == "pack-paper") return "flip";
   if (packing == "pack-small") return "flip-small";
   throw std::runtime_error("GASGRAIN_BENCH_PACKING must be pack-paper or pack-small, not '" + packing + "'");
+}
+
+// A state timed with another pressure solver than the one that made it: that solver starts afresh
+// from the state's pressure, since the restart fields (cg-lagged's cadence and preconditioner
+// values) are the other solver's.
+inline void restartPressureSolverIfChanged(Checkpoint &c, PressureSolverKind timed, PressureSolverKind stored) {
+  if (timed == stored) return;
+  c.gas.solver_solves = 0;
+  c.gas.factor_values.clear();
 }
 
 // Caps the TBB workers for the lifetime of the object (the benchmark body): 1 = the calling thread only.

@@ -331,7 +331,7 @@ void BM_ContactSolve(benchmark::State &state, SolverKind kind, bool warm) {
   // The last solve's contact error (docs/MODEL.md §6.4), in m/s and in units of g h.
   const ContactError e = contactError(rows, v, f->world.grains.inv_mass);
   const Scene &sc = f->world.scene;
-  const double gh = sc.gravity.g * sc.time.h;
+  const double gh = gravityStepVelocity(sc);
   state.counters["contact_error_max"] = e.max_abs;
   state.counters["contact_error_rms"] = e.rms;
   state.counters["contact_error_rel_l2"] = e.rel_l2;

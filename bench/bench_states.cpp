@@ -100,12 +100,8 @@ void BM_StateSolve(benchmark::State &state, const HardState *hs, const ContactSo
     if (const std::string why = stateMismatch(w, *stored); !why.empty())
       throw std::runtime_error(fmt::format("GASGRAIN_BENCH_SET does not fit the state ({})", why));
     Checkpoint c = *stored;
-    // Another pressure solver starts afresh from the stored pressure: the restart fields (cg-lagged's
-    // cadence and preconditioner values) are the stored solver's.
-    if (scene.gas.solver != parseScene(c.scene_toml, "stored state " + hs->name).gas.solver) {
-      c.gas.solver_solves = 0;
-      c.gas.factor_values.clear();
-    }
+    bench::restartPressureSolverIfChanged(c, scene.gas.solver,
+                                          parseScene(c.scene_toml, "stored state " + hs->name).gas.solver);
     restoreState(w, c);  // throws unless the state hash comes out as stored
   } catch (const std::exception &e) {
     state.SkipWithError(fmt::format("BM_StateSolve/{}/{}: {}", hs->name, solver->name, e.what()).c_str());
@@ -125,7 +121,7 @@ void BM_StateSolve(benchmark::State &state, const HardState *hs, const ContactSo
   }
   const double n = static_cast<double>(state.iterations());
   const ContactError e = contactError(w.contacts.rows, w.grains.v);
-  const double gh = w.scene.gravity.g * w.scene.time.h;
+  const double gh = gravityStepVelocity(w.scene);
   state.counters["step_ms"] = 1e3 * sw.total / n;
   state.counters["contact_solve_ms"] = 1e3 * solve / n;
   state.counters["sweeps"] = sweeps / n;

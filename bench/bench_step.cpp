@@ -173,11 +173,8 @@ std::unique_ptr<StepFixture> makeStepFixture(const SizeSpec &spec) {
                              "fit the scene with it ({}); using a state of its own\n",
                              spec.name, why);
     f->state = stepState(spec, scene, f->warmup_steps);
-  } else if (scene.gas.solver != base.gas.solver) {
-    // Another pressure solver than the state's starts afresh from the state's pressure: the restart
-    // fields (cg-lagged's cadence and preconditioner values) are the other solver's.
-    f->state.gas.solver_solves = 0;
-    f->state.gas.factor_values.clear();
+  } else {
+    bench::restartPressureSolverIfChanged(f->state, scene.gas.solver, base.gas.solver);
   }
   return f;
 }

@@ -203,6 +203,10 @@ struct Scene {
   OutputSettings output;
 };
 
+// g h, the velocity one step of gravity adds (m/s), 0 without gravity: the scale the contact error is
+// read against (docs/MODEL.md §6.4).
+inline double gravityStepVelocity(const Scene &s) { return s.gravity.enabled ? s.gravity.g * s.time.h : 0.0; }
+
 // Range checks of every field, each error naming the field, its value and the allowed range with its
 // unit (SceneError). The checks of the gas settings alone are validateGas, which GasPhase also runs.
 void validateScene(const Scene &s);

@@ -67,18 +67,12 @@ ContactError contactError(std::span<const ContactRow> rows, std::span<const Vec2
 }
 
 ContactError contactError(std::span<const ContactRow> rows, std::span<const Vec2> v, std::span<const double> inv_mass) {
-  // v_free = v - M^-1 J^T p: undo applyImpulse row by row, in row order, so the bits do not depend
-  // on the worker count.
+  // v_free = v - M^-1 J^T p: each row's impulse applied with the opposite sign (exact: negation
+  // commutes with rounding), row by row in row order, so the bits do not depend on the worker count.
   std::vector<Vec2> free(v.begin(), v.end());
-  for (const ContactRow &r : rows) {
-    const double ai = r.p * inv_mass[r.i];
-    free[r.i].x += ai * r.nx;
-    free[r.i].y += ai * r.ny;
-    if (r.j >= 0) {
-      const double aj = r.p * inv_mass[r.j];
-      free[r.j].x -= aj * r.nx;
-      free[r.j].y -= aj * r.ny;
-    }
+  for (ContactRow r : rows) {
+    r.p = -r.p;
+    applyImpulse(r, free.data(), inv_mass.data());
   }
   return evaluate(rows, v.data(), free.data());
 }

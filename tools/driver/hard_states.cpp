@@ -133,14 +133,7 @@ Grains hardStateGrains(const HardState &s, const Scene &scene, std::ostream *log
   switch (s.start) {
     case HardStart::Scene: return initialGrains(scene, log);
     case HardStart::Tiled: {
-      const std::string_view text = builtinSceneText(s.packing);
-      if (text.empty()) throw SceneError("packing", s.packing, "must name a built-in packing scene");
-      Packing pk;
-      try {
-        pk = cachedPacking(s.packing, text, packingCacheDir() / (s.packing + ".h5"), log);
-      } catch (const PackingFileError &e) {
-        throw SceneError("packing", s.packing, e.what());
-      }
+      Packing pk = builtinPacking(s.packing, "packing", s.packing, log);
       Grains g = s.tiles > 1 ? tilePacking(pk, s.tiles).grains : std::move(pk.grains);
       placePacking(g, scene);
       return g;

@@ -80,23 +80,29 @@ Packing cachedPacking(const std::string &name, std::string_view scene_text, cons
   return std::move(made.packing);
 }
 
+Packing builtinPacking(const std::string &name, std::string_view field, const std::string &value, std::ostream *log) {
+  const std::string_view text = builtinSceneText(name);
+  if (text.empty()) throw SceneError(std::string(field), value, "'@name' must name a built-in scene (see gasgrain scenes)");
+  try {
+    return cachedPacking(name, text, packingCacheDir() / (name + ".h5"), log);
+  } catch (const PackingFileError &e) {
+    throw SceneError(std::string(field), value, e.what());
+  }
+}
+
 Grains initialGrains(const Scene &s, std::ostream *log) {
   if (s.grains.source != GrainSource::Packing) return generateGrains(s);
   const std::string &file = s.grains.packing_file;
   if (file.empty()) throw SceneError("grains.packing_file", "\"\"", "source = packing needs a packing file (a path or @scene)");
   Packing p;
-  try {
-    if (file.front() == '@') {
-      const std::string name = file.substr(1);
-      const std::string_view text = builtinSceneText(name);
-      if (text.empty())
-        throw SceneError("grains.packing_file", file, "'@name' must name a built-in scene (see gasgrain scenes)");
-      p = cachedPacking(name, text, packingCacheDir() / (name + ".h5"), log);
-    } else {
+  if (file.front() == '@') {
+    p = builtinPacking(file.substr(1), "grains.packing_file", file, log);
+  } else {
+    try {
       p = loadPacking(file);
+    } catch (const PackingFileError &e) {
+      throw SceneError("grains.packing_file", file, e.what());
     }
-  } catch (const PackingFileError &e) {
-    throw SceneError("grains.packing_file", file, e.what());
   }
   Grains g = std::move(p.grains);
   placePacking(g, s);

@@ -36,6 +36,11 @@ std::filesystem::path packingCacheDir();
 Packing cachedPacking(const std::string &name, std::string_view scene_text, const std::filesystem::path &cache_file,
                       std::ostream *log);
 
+// The packing that built-in scene `name` makes, from the cache (made on first use, as cachedPacking).
+// Throws SceneError(field, value, ...) when `name` is no built-in scene or the cache cannot be read
+// or written: `field` and `value` are what the caller's input called it.
+Packing builtinPacking(const std::string &name, std::string_view field, const std::string &value, std::ostream *log);
+
 // The initial grains of a scene. Source packing: loads grains.packing_file ("@name" = the packing of
 // built-in scene `name`, from the cache, made on first use) and places it (placePacking); otherwise
 // generateGrains. Throws SceneError (field grains.packing_file) for a missing or bad packing file.

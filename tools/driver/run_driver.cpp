@@ -326,7 +326,7 @@ std::string RunDriver::summaryText() const {
   if (w_.scene.contacts.enabled && !w_.contacts.rows.empty()) {
     // In units of g h, the velocity one step of gravity adds: what the error compares with.
     const ContactError e = contactError(w_.contacts.rows, w_.grains.v, w_.grains.inv_mass);
-    const double gh = w_.scene.gravity.enabled ? w_.scene.gravity.g * w_.scene.time.h : 0.0;
+    const double gh = gravityStepVelocity(w_.scene);
     const std::string rel = gh > 0 ? fmt::format(" = {:.3g} g h", e.max_abs / gh) : std::string();
     out += fmt::format("gasgrain:   contact error of the last step: max {:.3g} m/s{}, rms {:.3g} m/s, "
                        "||r|| / ||q|| {:.3g} (docs/MODEL.md §6.4)\n",

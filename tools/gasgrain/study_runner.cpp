@@ -230,7 +230,7 @@ MemberRunResult runMemberIn(const fs::path &dir, const Scene &scene, const Membe
   j.set("state_hash", fmt::format("{:#018x}", s.state_hash));
   // The last step's contact error (docs/MODEL.md §6.4): how well that step's contacts were solved.
   const ContactError ce = contactError(w.contacts.rows, w.grains.v, w.grains.inv_mass);
-  const double gh = w.scene.gravity.g * w.scene.time.h;
+  const double gh = gravityStepVelocity(w.scene);
   j.set("contact_error_max_m_s", ce.max_abs);
   j.set("contact_error_max_gh", gh > 0 ? ce.max_abs / gh : std::nan(""));
   j.set("contact_error_rms_m_s", ce.rms);
