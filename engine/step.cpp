@@ -137,14 +137,20 @@ void integrateStage(World &w, const StepContext &ctx, StepProfile &prof) {
 }
 
 StepContext makeContext(const World &w) {
+  double vmax = 0;
+  for (const Vec2 &v : w.grains.v) vmax = std::max(vmax, dot(v, v));
+  return makeStepContext(w, std::sqrt(vmax));
+}
+
+}  // namespace
+
+StepContext makeStepContext(const World &w, double vmax) {
   const Scene &s = w.scene;
   StepContext ctx;
   ctx.h = s.time.h;
   ctx.gravity = {0.0, s.gravity.enabled ? -s.gravity.g : 0.0};
   // The margin must also cover the fastest approach within a step, or a fast grain tunnels.
-  double vmax = 0;
-  for (const Vec2 &v : w.grains.v) vmax = std::max(vmax, dot(v, v));
-  ctx.detect = {ctx.h, std::max(s.contacts.margin * w.d_max, 2.0 * std::sqrt(vmax) * ctx.h),
+  ctx.detect = {ctx.h, std::max(s.contacts.margin * w.d_max, 2.0 * vmax * ctx.h),
                 s.contacts.restitution, s.contacts.predictive, s.contacts.activation_gamma, s.contacts.overlap_correction,
                 s.walls.enabled, s.cell};
   ctx.solve = {s.contacts.tolerance, s.contacts.max_sweeps,
@@ -152,11 +158,9 @@ StepContext makeContext(const World &w) {
                                               : s.contacts.relaxation,
                s.contacts.active_set,
                s.contacts.stop_rule == ContactStopRule::ContactError ? s.contacts.error_tolerance : 0.0};
-  ctx.max_displacement = std::sqrt(vmax) * ctx.h;
+  ctx.max_displacement = vmax * ctx.h;
   return ctx;
 }
-
-}  // namespace
 
 std::vector<StageEntry> composeStep(const Scene &s) {
   std::vector<StageEntry> p;

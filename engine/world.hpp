@@ -96,6 +96,9 @@ struct World {
 World makeWorld(const Scene &scene, Grains grains);
 // Advances one step of scene.time.h.
 void step(World &w);
+// The context of the next step when the fastest grain moves at `max_speed` (m/s): step() takes it
+// over its own grains, a distributed step over all ranks' (parallel/).
+StepContext makeStepContext(const World &w, double max_speed);
 // The stages composed for a scene, in order (for --help, logs and tests).
 std::vector<Stage> composedStages(const World &w);
 

@@ -19,3 +19,17 @@ add_test(NAME Layers.WrongIncludeIsRefused
           --inject solvers/contact/gauss_seidel.hpp:engine/world.hpp)
 set_tests_properties(Layers.WrongIncludeIsRefused PROPERTIES
   PASS_REGULAR_EXPRESSION "solvers may not include engine/world.hpp \\(engine\\)")
+
+# The distributed step under mpiexec on 1, 2 and 3 ranks (3 oversubscribed on a 2-core machine),
+# where MPI was found (GASGRAIN_MPI). Allowed to run as root: CI runs as root in a container.
+if(GASGRAIN_HAVE_MPI)
+  add_executable(gasgrain_mpi_tests mpi/test_distributed.cpp)
+  target_link_libraries(gasgrain_mpi_tests PRIVATE gasgrain_driver GTest::gtest fmt::fmt gasgrain_warnings)
+  foreach(ranks 1 2 3)
+    add_test(NAME Mpi.Distributed.Ranks${ranks}
+      COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${ranks} --oversubscribe
+              $<TARGET_FILE:gasgrain_mpi_tests> --gtest_brief=1)
+    set_tests_properties(Mpi.Distributed.Ranks${ranks} PROPERTIES TIMEOUT 600 PROCESSORS ${ranks}
+      ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
+  endforeach()
+endif()

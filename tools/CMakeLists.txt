@@ -1,8 +1,15 @@
 # The run driver (the run loop, its outputs plan, progress and summary, the packing cache), the
 # analysis library (it reads runs' outputs) and the gasgrain CLI.
 file(GLOB driver_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/driver/*.cpp)
+if(NOT GASGRAIN_HAVE_MPI)
+  list(REMOVE_ITEM driver_sources ${CMAKE_CURRENT_SOURCE_DIR}/driver/distributed_run.cpp)
+endif()
 add_library(gasgrain_driver STATIC ${driver_sources})
 target_link_libraries(gasgrain_driver PUBLIC gasgrain_io PRIVATE gasgrain_warnings fmt::fmt)
+if(GASGRAIN_HAVE_MPI)
+  target_link_libraries(gasgrain_driver PUBLIC gasgrain_parallel)
+  target_compile_definitions(gasgrain_driver PUBLIC GASGRAIN_HAVE_MPI=1)
+endif()
 
 file(GLOB analysis_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/analysis/*.cpp)
 add_library(gasgrain_analysis STATIC ${analysis_sources})

@@ -104,7 +104,7 @@ struct GasPhase::Impl {
     band_begin.resize(static_cast<std::size_t>(nbands) + 1);
   }
 
-  void updateDiameter(const Grains &gr) {
+  void updateDiameter(const Grains &gr, const RankSum &sum = {}) {
     double s1 = 0, s2 = 0, s3 = 0;
     for (double r : gr.radius) {
       const double dd = 2.0 * r;
@@ -112,7 +112,12 @@ struct GasPhase::Impl {
       s2 += dd * dd;
       s3 += dd * dd * dd;
     }
-    const std::size_t N = gr.size();
+    std::size_t N = gr.size();
+    if (sum) {
+      double all[4] = {s1, s2, s3, static_cast<double>(N)};
+      sum(all);
+      s1 = all[0], s2 = all[1], s3 = all[2], N = static_cast<std::size_t>(all[3]);
+    }
     if (N == 0)
       d = 0;
     else if (s.diameter_basis == DiameterBasis::Mean)
@@ -162,8 +167,10 @@ struct GasPhase::Impl {
     });
   }
 
-  void smooth(const Grains &gr) {
-    if (gr.size() != d_count) updateDiameter(gr);
+  void smooth(const Grains &gr, const RankSum &sum = {}) {
+    // A rank's share changes size when grains migrate: the diameter is then recomputed every step.
+    if (sum) updateDiameter(gr, sum);
+    else if (gr.size() != d_count) updateDiameter(gr);
     bin(gr);
     NodeAcc *A = acc.data();
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [=](const tbb::blocked_range<std::size_t> &r) {
@@ -204,6 +211,8 @@ struct GasPhase::Impl {
       const int count = (nbands - phase + 1) / 2;
       tbb::parallel_for(0, count, [&](int t) { scatterBand(phase + 2 * t); });
     }
+    static_assert(sizeof(NodeAcc) == 4 * sizeof(double));
+    if (sum) sum({reinterpret_cast<double *>(A), 4 * n});
     finaliseFields();
   }
 
@@ -387,6 +396,7 @@ GasPhase::GasPhase(GasPhase &&) noexcept = default;
 GasPhase &GasPhase::operator=(GasPhase &&) noexcept = default;
 
 void GasPhase::smooth(const Grains &grains) { impl_->smooth(grains); }
+void GasPhase::smooth(const Grains &grains, const RankSum &sum) { impl_->smooth(grains, sum); }
 PressureSolveStatus GasPhase::solvePressure(double h) { return impl_->solvePressure(h); }
 // const in the interface (it changes grains, not the gas state); writes only the gradient scratch.
 void GasPhase::applyPressureForce(Grains &grains, double h) const { impl_->applyPressureForce(grains, h); }

@@ -3,6 +3,7 @@
 // pressure force back on the grains. Exists only when the scene enables gas: a dry World holds no
 // GasPhase, so no grid is allocated and no pressure code runs. Eigen/SuiteSparse stay behind the pimpl.
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -31,6 +32,10 @@ struct GasRestartState {
 };
 
 
+// A distributed run's sum over its ranks: replaces each value by the sum of that value over all
+// ranks, the same bits on every rank (parallel/). Empty on one process.
+using RankSum = std::function<void(std::span<double>)>;
+
 class GasPhase {
  public:
   GasPhase(const GasSettings &settings, const CellBox &box, const Grains &grains);
@@ -40,6 +45,9 @@ class GasPhase {
 
   // Stage 1: grains -> rho2, rho, rho_eff, phi, u on the grid (bilinear weights, wall fold-back).
   void smooth(const Grains &grains);
+  // The same where `grains` are one rank's share: the node sums and the diameter's grain sums are
+  // summed over the ranks by `sum` before the fields are formed, so every rank holds the whole grid.
+  void smooth(const Grains &grains, const RankSum &sum);
   // Stage 2: p^n -> p^{n+1} with conductivities from t_n; h in s (constant from step to step with
   // gas.scheme = "bdf2": its coefficients assume h_{n-1} = h_n).
   PressureSolveStatus solvePressure(double h);

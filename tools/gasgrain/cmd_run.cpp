@@ -27,6 +27,10 @@
 #include "io/scene_file.hpp"
 #include "engine/world.hpp"
 #include "tools/gasgrain/commands.hpp"
+#ifdef GASGRAIN_HAVE_MPI
+#include "parallel/distributed_world.hpp"
+#include "tools/driver/distributed_run.hpp"
+#endif
 
 namespace gg::cli {
 
@@ -224,7 +228,78 @@ int runCommandIn(const RunArgs &a) {
   }
 }
 
+#ifdef GASGRAIN_HAVE_MPI
+// mpirun -np N gasgrain run ... with N > 1: every rank checks the scene; rank 0 checks the run
+// directory and makes the packing (into the cache) before the others read it. A refusal on any
+// rank ends all of them with its exit code before anything is written.
+int distributedRunCommand(const RunArgs &a, const RankComm &comm) {
+  const bool root = comm.rank() == 0;
+  int rc = 0;
+  std::string message;
+  auto attempt = [&](auto &&f) {
+    try {
+      f();
+    } catch (const SceneError &e) {
+      rc = 2, message = e.what();
+    } catch (const RunDirError &e) {
+      rc = 2, message = e.what();
+    } catch (const std::exception &e) {
+      rc = 1, message = e.what();
+    }
+  };
+  Scene scene;
+  Grains grains;
+  attempt([&] {
+    if (!a.resume.empty()) throw SceneError("--resume", a.resume, "is not available in a distributed run yet (no checkpoints)");
+    if (a.out.empty()) throw SceneError("--out", "", "is required");
+    scene = loadScene(a.scene, a.sets);
+    if (a.has_until) {
+      if (!(a.until > 0) || !std::isfinite(a.until))
+        throw SceneError("--until", fmt::format("{}", a.until), "must be a positive, finite end time (s)");
+      scene.time.end = a.until;
+    }
+    checkDistributable(scene, comm.size());
+    if (root) {
+      checkRunDirectory(a.out, a.force);
+      grains = initialGrains(scene, &std::cerr);
+    }
+  });
+  rc = static_cast<int>(comm.max(rc));
+  if (rc == 0 && !root) attempt([&] { grains = initialGrains(scene, nullptr); });
+  rc = static_cast<int>(comm.max(rc));
+  if (rc == 0 && root) attempt([&] { prepareRunDirectory(a.out, a.force); });
+  rc = static_cast<int>(comm.max(rc));
+  if (rc != 0) {
+    if (!message.empty() && (root || rc != 2))
+      std::cerr << fmt::format("gasgrain run: error{}: {}\n", root ? "" : fmt::format(" (rank {})", comm.rank()), message);
+    return rc;
+  }
+  if (root && !a.quiet)
+    std::cerr << fmt::format("gasgrain: scene '{}': {} grains, {}; to t = {} s with h = {} s on {} MPI ranks of {} TBB "
+                             "workers (strips {:.4g} mm wide), outputs in {}\n",
+                             scene.name, grains.size(), scene.gas.enabled ? "gas on" : "dry", scene.time.end, scene.time.h,
+                             comm.size(), tbb::this_task_arena::max_concurrency(), 1e3 * scene.cell.width / comm.size(), a.out)
+              << std::flush;
+  try {
+    DistributedRunOptions opts;
+    opts.log = &std::cerr;
+    opts.progress = opts.summary = !a.quiet;
+    return runDistributed(scene, std::move(grains), a.out, comm, opts);
+  } catch (const std::exception &e) {
+    std::cerr << fmt::format("\ngasgrain run: error (rank {}): {}\n", comm.rank(), e.what()) << std::flush;
+    comm.abort(1);
+  }
+}
+#endif
+
 int runCommand(const RunArgs &a) {
+#ifdef GASGRAIN_HAVE_MPI
+  if (MpiSession::launchedByMpirun()) {
+    MpiSession session;
+    const RankComm comm;
+    if (comm.size() > 1) return withWorkers(a.threads, [&] { return distributedRunCommand(a, comm); });
+  }
+#endif
   return withWorkers(a.threads, [&] { return runCommandIn(a); });
 }
 

@@ -1,0 +1,72 @@
+#pragma once
+// One rank's part of a distributed run (parallel/strips.hpp says how the cell is divided): a World
+// whose grains are the rank's own, in [0, n_owned), followed during a step by the ghosts it holds
+// of its left neighbour; the gas grid is whole on every rank (the smoothing's node sums are summed
+// over the ranks and every rank solves the same pressure system, so it holds the same p). The
+// contact rows are split into border and interior rows, each coloured, and solved by the coloured
+// Gauss-Seidel sweep with the two exchanges per sweep that keep it an exact Gauss-Seidel sweep.
+// The result depends on the number of ranks (the sweep order does), never on the number of TBB
+// workers, and two runs on the same number of ranks are bit-identical.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "engine/world.hpp"
+#include "parallel/rank_comm.hpp"
+#include "parallel/strips.hpp"
+
+namespace gg {
+
+// A grain as it travels between ranks.
+struct GrainRecord {
+  Vec2 x, v;
+  double radius, inv_mass;
+  int32_t label;
+  uint32_t id;
+};
+
+// A solved row's impulse by grain ids (b < 0: a wall), for the next step's warm start: local
+// indices change every step on a rank.
+struct IdImpulse {
+  uint32_t a;
+  int32_t b;
+  double p;
+};
+
+// What a rank sent and how long it waited (s) in the last step.
+struct RankStepStats {
+  std::size_t owned = 0, ghosts = 0, border_rows = 0, interior_rows = 0;
+  std::size_t migrated_out = 0;
+  double exchange_seconds = 0;  // in the contact solve's exchanges and reductions (s)
+};
+
+struct DistributedWorld {
+  World w;                 // grains [0, n_owned) own, then ghosts; t, step, gas, rows as in one process
+  std::size_t n_owned = 0;
+  Strips strips;
+  RankComm comm;
+  std::vector<IdImpulse> warm;       // the last step's impulses of this rank's rows, by grain id
+  uint32_t n_border_rows = 0;        // w.contacts.rows = [border rows | interior rows]
+  ColourLayout border_layout, interior_layout;
+  ColouredGS gs;
+  std::vector<uint32_t> to_right;    // own grains that the right neighbour holds as ghosts, in its order
+  RankStepStats stats;
+  uint64_t total_grains = 0;         // over all ranks (-)
+};
+
+// The contact solvers a distributed run can take: the Gauss-Seidel family, which it runs as the
+// coloured sweep on each rank. Others, rain and the active set are refused (SceneError), as is a
+// cell too narrow for the ranks.
+void checkDistributable(const Scene &scene, int ranks);
+// Every rank passes the same initial grains; each keeps its strip's.
+DistributedWorld makeDistributedWorld(const Scene &scene, Grains all, RankComm comm);
+void stepDistributed(DistributedWorld &dw);
+// The observables of the whole state, the same on every rank (sums in rank order). rel_l2 of the
+// contact error is not evaluated (-1): the free velocities of a ghost need the other rank's rows.
+Observables observeDistributed(const DistributedWorld &dw);
+// All grains on rank 0, in id order (empty elsewhere). Collective.
+Grains gatherGrains(const DistributedWorld &dw);
+// stateHash of the whole state on rank 0 (0 elsewhere). Collective.
+uint64_t distributedStateHash(const DistributedWorld &dw);
+
+}  // namespace gg

@@ -1,0 +1,149 @@
+// The distributed step on MPI ranks (parallel/): ctest runs this binary under mpiexec on 1, 2 and 3
+// ranks (oversubscribed where the machine has fewer cores). Every test is collective: all ranks run
+// it and agree on the verdict.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "core/workers.hpp"
+#include "engine/world.hpp"
+#include "io/scene_file.hpp"
+#include "parallel/distributed_world.hpp"
+#include "tools/driver/initial_grains.hpp"
+
+namespace gg {
+namespace {
+
+// dry-small's 2000 grains, with the gas phase on where asked, and a sideways velocity of
+// +-0.3 m/s in alternate lattice columns so that grains cross the strips' borders within steps.
+struct Case {
+  Scene scene;
+  Grains grains;
+};
+
+Case smallCase(bool gas) {
+  Case c;
+  std::vector<std::string> sets = {"output.snapshot_interval=0", "output.frame_interval=0"};
+  if (gas) sets.push_back("gas.enabled=true");
+  c.scene = loadScene("dry-small", sets);
+  c.grains = initialGrains(c.scene, nullptr);
+  for (std::size_t i = 0; i < c.grains.size(); ++i) c.grains.v[i].x = (i % 2 ? 0.3 : -0.3);
+  return c;
+}
+
+// Every rank's verdict: true only where all ranks hold it.
+bool everywhere(const RankComm &comm, bool ok) { return comm.max(ok ? 0.0 : 1.0) == 0.0; }
+
+TEST(Distributed, EveryGrainIsOnExactlyOneRankInItsStrip) {
+  RankComm comm;
+  Case c = smallCase(false);
+  const std::size_t n = c.grains.size();
+  DistributedWorld dw = makeDistributedWorld(c.scene, c.grains, comm);
+  int64_t migrated = 0;
+  for (int s = 0; s < 60; ++s) {
+    stepDistributed(dw);
+    migrated += comm.sum(static_cast<int64_t>(dw.stats.migrated_out));
+  }
+  bool in_strip = true;
+  for (std::size_t i = 0; i < dw.n_owned; ++i) in_strip &= dw.strips.ownerOf(dw.w.grains.x[i].x) == comm.rank();
+  // Owned ones only; the ghosts are the last step's and lie beyond the left border.
+  EXPECT_TRUE(everywhere(comm, in_strip));
+  const Grains all = gatherGrains(dw);
+  if (comm.rank() == 0) {
+    ASSERT_EQ(all.size(), n);
+    for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(all.id[i], i) << "a grain lost or duplicated";
+  }
+  if (comm.size() > 1) {
+    EXPECT_GT(migrated, 0) << "the case must move grains across a border";
+  }
+}
+
+TEST(Distributed, GhostsAreTheLeftNeighboursGrainsNearTheBorder) {
+  RankComm comm;
+  Case c = smallCase(false);
+  DistributedWorld dw = makeDistributedWorld(c.scene, c.grains, comm);
+  for (int s = 0; s < 20; ++s) stepDistributed(dw);
+  // After a step the ghosts are those sent before the integration, both sides moved alike: the
+  // ghosts' ids must be the left neighbour's to_right grains, in that order, at the same state.
+  std::vector<GrainRecord> sent;
+  for (uint32_t i : dw.to_right) {
+    const Grains &g = dw.w.grains;
+    sent.push_back({g.x[i], g.v[i], g.radius[i], g.inv_mass[i], g.label[i], g.id[i]});
+  }
+  const int left = comm.rank() > 0 ? comm.rank() - 1 : -1, right = comm.rank() + 1 < comm.size() ? comm.rank() + 1 : -1;
+  const auto from_left = comm.exchange<GrainRecord>(right, sent, left, 99);
+  const Grains &g = dw.w.grains;
+  bool same = from_left.size() == g.size() - dw.n_owned;
+  for (std::size_t k = 0; same && k < from_left.size(); ++k) {
+    const std::size_t i = dw.n_owned + k;
+    same = from_left[k].id == g.id[i] && from_left[k].x.x == g.x[i].x && from_left[k].x.y == g.x[i].y &&
+           from_left[k].v.x == g.v[i].x && from_left[k].v.y == g.v[i].y;
+  }
+  EXPECT_TRUE(everywhere(comm, same)) << "ghosts differ from their owners' grains";
+  const int64_t ghosts = comm.sum(static_cast<int64_t>(dw.stats.ghosts));
+  if (comm.size() > 1) {
+    EXPECT_GT(ghosts, 0);
+  }
+}
+
+uint64_t hashAfter(const Case &c, const RankComm &comm, int steps, int workers) {
+  return withWorkers(workers, [&] {
+    DistributedWorld dw = makeDistributedWorld(c.scene, c.grains, comm);
+    for (int s = 0; s < steps; ++s) stepDistributed(dw);
+    return distributedStateHash(dw);
+  });
+}
+
+TEST(Distributed, SameStateForTheSameRanksWhateverTheWorkers) {
+  RankComm comm;
+  const Case c = smallCase(true);
+  const uint64_t a = hashAfter(c, comm, 40, 1), b = hashAfter(c, comm, 40, 1), d = hashAfter(c, comm, 40, 2);
+  if (comm.rank() == 0) {
+    EXPECT_EQ(a, b) << "two runs on the same ranks";
+    EXPECT_EQ(a, d) << "1 and 2 TBB workers per rank";
+  }
+}
+
+// On one rank the distributed step is the one-process step with the coloured sweep: it must give
+// the engine's bits. On more ranks the sweep order differs; the state then agrees to the solver's
+// tolerance: mean_vy within 1 % after a fall with collisions and gas (the contact tolerance 1e-4
+// on the impulses bounds the velocity difference far below that).
+TEST(Distributed, AgreesWithTheOneProcessStep) {
+  RankComm comm;
+  Case c = smallCase(true);
+  c.scene.contacts.solver = ContactSolverKind::Coloured;
+  DistributedWorld dw = makeDistributedWorld(c.scene, c.grains, comm);
+  World one = makeWorld(c.scene, c.grains);
+  for (int s = 0; s < 150; ++s) {
+    stepDistributed(dw);
+    step(one);
+  }
+  const Observables od = observeDistributed(dw), o1 = observe(one);
+  const uint64_t hd = distributedStateHash(dw);
+  if (comm.rank() == 0) {
+    if (comm.size() == 1) {
+      EXPECT_EQ(hd, stateHash(one));
+    }
+    EXPECT_NEAR(od.mean_vy, o1.mean_vy, 0.01 * std::abs(o1.mean_vy));
+    EXPECT_NEAR(od.kinetic_energy, o1.kinetic_energy, 0.01 * o1.kinetic_energy);
+    EXPECT_NEAR(od.p_bottom, o1.p_bottom, 0.01 * std::abs(o1.p_bottom) + 1e-6);
+    EXPECT_NEAR(od.gas_mass, o1.gas_mass, 1e-9 * o1.gas_mass);
+    EXPECT_EQ(od.n_grains, o1.n_grains);
+  }
+}
+
+}  // namespace
+}  // namespace gg
+
+int main(int argc, char **argv) {
+  gg::MpiSession session;
+  ::testing::InitGoogleTest(&argc, argv);
+  // Only rank 0 prints; the others' failures reach it through the collective verdicts.
+  if (gg::RankComm().rank() != 0) {
+    auto &listeners = ::testing::UnitTest::GetInstance()->listeners();
+    delete listeners.Release(listeners.default_result_printer());
+  }
+  return RUN_ALL_TESTS();
+}
