@@ -236,16 +236,29 @@ void checkDistributable(const Scene &s, int ranks) {
 }
 
 DistributedWorld makeDistributedWorld(const Scene &scene, Grains all, RankComm comm) {
-  checkDistributable(scene, comm.size());
+  return distributeWorld(makeWorld(scene, std::move(all)), comm);  // the gas phase starts from the whole packing
+}
+
+DistributedWorld distributeWorld(World w, RankComm comm) {
+  checkDistributable(w.scene, comm.size());
   DistributedWorld dw;
   dw.comm = comm;
-  dw.strips = {comm.size(), scene.cell.width};
-  dw.w = makeWorld(scene, std::move(all));  // the gas phase starts from the whole packing
-  dw.total_grains = dw.w.grains.size();
+  dw.strips = {comm.size(), w.scene.cell.width};
+  const Grains &g = w.grains;
+  const WarmStart &ws = w.contacts.warm;
+  for (std::size_t i = 0; i + 1 < ws.start.size() && i < g.size(); ++i)
+    for (uint32_t k = ws.start[i]; k < ws.start[i + 1]; ++k)
+      if (ws.p[k] != 0.0) {
+        const int32_t j = ws.partner[k];
+        dw.warm.push_back({g.id[i], j >= 0 ? static_cast<int32_t>(g.id[j]) : j, ws.p[k]});
+      }
+  dw.total_grains = g.size();
   std::vector<uint32_t> mine;
-  for (std::size_t i = 0; i < dw.w.grains.size(); ++i)
-    if (dw.strips.ownerOf(dw.w.grains.x[i].x) == comm.rank()) mine.push_back(static_cast<uint32_t>(i));
+  for (std::size_t i = 0; i < g.size(); ++i)
+    if (dw.strips.ownerOf(g.x[i].x) == comm.rank()) mine.push_back(static_cast<uint32_t>(i));
+  dw.w = std::move(w);
   dw.w.grains.permute(mine);
+  dw.w.contacts.rows.clear();
   dw.n_owned = mine.size();
   return dw;
 }

@@ -60,6 +60,9 @@ struct DistributedWorld {
 void checkDistributable(const Scene &scene, int ranks);
 // Every rank passes the same initial grains; each keeps its strip's.
 DistributedWorld makeDistributedWorld(const Scene &scene, Grains all, RankComm comm);
+// A one-process state (every rank passes the same, e.g. restored from a checkpoint): each rank keeps
+// its strip's grains with their warm-start impulses, the gas state whole.
+DistributedWorld distributeWorld(World w, RankComm comm);
 void stepDistributed(DistributedWorld &dw);
 // The observables of the whole state, the same on every rank (sums in rank order). rel_l2 of the
 // contact error is not evaluated (-1): the free velocities of a ghost need the other rank's rows.

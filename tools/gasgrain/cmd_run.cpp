@@ -8,8 +8,10 @@
 #include <tbb/task_arena.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <csignal>
+#include <cstdlib>
 #include <cmath>
 #include <fmt/format.h>
 #include <iostream>
@@ -297,7 +299,16 @@ int runCommand(const RunArgs &a) {
   if (MpiSession::launchedByMpirun()) {
     MpiSession session;
     const RankComm comm;
-    if (comm.size() > 1) return withWorkers(a.threads, [&] { return distributedRunCommand(a, comm); });
+    if (comm.size() > 1) {
+      // Without --threads, the ranks on one machine share its cores instead of each taking all.
+      int threads = a.threads;
+      if (threads <= 0) {
+        const char *local = std::getenv("OMPI_COMM_WORLD_LOCAL_SIZE");
+        const int on_node = local ? std::max(1, std::atoi(local)) : 1;
+        threads = std::max(1, tbb::info::default_concurrency() / on_node);
+      }
+      return withWorkers(threads, [&] { return distributedRunCommand(a, comm); });
+    }
   }
 #endif
   return withWorkers(a.threads, [&] { return runCommandIn(a); });
@@ -336,7 +347,7 @@ void addRunCommand(CLI::App &app) {
                   "(units as in docs/SCENE.md; repeatable)")
       ->type_name("SECTION.KEY=VALUE")
       ->allow_extra_args(false);
-  cmd->add_option("--threads,-j", args->threads, "TBB worker threads [default: all cores]")
+  cmd->add_option("--threads,-j", args->threads, "TBB worker threads [default: all cores; under mpirun, the cores divided among the ranks on the machine]")
       ->type_name("N")
       ->check(CLI::Range(1, 4096));
   cmd->add_flag("--force", args->force,
@@ -352,11 +363,15 @@ void addRunCommand(CLI::App &app) {
       "contacts.stop_on_cap or gas.stop_on_failure, 4 stopped because the state became non-finite (NaN or "
       "infinite; nothing of that step is written and the last checkpoint is kept), 130 stopped by SIGINT, 143 "
       "stopped by SIGTERM.\n"
+      "Under mpirun -np N (N > 1; a build with MPI) the run is distributed over N ranks, the cell in vertical "
+      "strips: the same outputs from rank 0, no checkpoints and no --resume yet; Gauss-Seidel contact solvers only, "
+      "each rank running the coloured sweep (docs/SCALING.md). Give each rank its share of the cores with --threads.\n"
       "Examples:\n"
       "  gasgrain run --out runs/default\n"
       "  gasgrain run dry-small --out runs/tiny --until 0.01 --set grains.count=200 --threads 2\n"
       "  gasgrain run my_scene.toml --out runs/mine --force\n"
-      "  gasgrain run --resume runs/mine --until 0.5");
+      "  gasgrain run --resume runs/mine --until 0.5\n"
+      "  mpirun -np 2 gasgrain run flip-small --out runs/two-ranks --threads 1");
   cmd->callback([args] {
     const int rc = runCommand(*args);
     if (rc != 0) throw CLI::RuntimeError(rc);

@@ -1,0 +1,115 @@
+// gasgrain_mpi_bench CHECKPOINT [--steps N]: the distributed step on a stored state, under
+// `mpirun -np R` (or alone: one rank). From the same state each time it times N steps of
+//   - the one-process engine step with the scene's own contact solver (alone only: the baseline), and
+//   - the distributed step (parallel/distributed_world.hpp) on the R ranks,
+// each step between two barriers, and prints the median wall time per step (ms), sweeps per step,
+// the median time in the contact solve's exchanges and the bytes sent per sweep by each rank.
+// The state: BM_Step's (gasgrain_bench stores it in the packing cache as bench-state-SIZE-*.ckpt).
+// Not a Google Benchmark: all ranks must run the same number of steps.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fmt/format.h>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "core/workers.hpp"
+#include "io/checkpoint.hpp"
+#include "io/scene_file.hpp"
+#include "parallel/distributed_world.hpp"
+
+namespace {
+
+// Peak resident memory of this process (MB), from /proc/self/status.
+double peakRssMb() {
+  std::FILE *f = std::fopen("/proc/self/status", "r");
+  if (!f) return -1;
+  char line[256];
+  double kb = -1;
+  while (std::fgets(line, sizeof line, f))
+    if (std::sscanf(line, "VmHWM: %lf kB", &kb) == 1) break;
+  std::fclose(f);
+  return kb / 1024.0;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : (v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]));
+}
+
+}  // namespace
+
+int main(int argc, char **argv) {
+  using namespace gg;
+  using Clock = std::chrono::steady_clock;
+  MpiSession session;
+  const RankComm comm;
+  if (argc < 2) {
+    if (comm.rank() == 0) std::cerr << "usage: gasgrain_mpi_bench CHECKPOINT [--steps N] [--threads W]\n";
+    return 2;
+  }
+  int steps = 10, threads = 1;
+  for (int k = 2; k + 1 < argc; k += 2) {
+    const std::string a = argv[k];
+    if (a == "--steps") steps = std::stoi(argv[k + 1]);
+    else if (a == "--threads") threads = std::stoi(argv[k + 1]);
+  }
+  const Checkpoint c = readCheckpoint(argv[1]);
+  const Scene scene = parseScene(c.scene_toml, argv[1]);
+  return withWorkers(threads, [&] {
+    const bool root = comm.rank() == 0;
+    if (root)
+      std::cout << fmt::format("state {}: t = {:.3f} ms, {} ranks of {} workers, {} steps each\n", argv[1], 1e3 * c.t,
+                               comm.size(), threads, steps);
+    if (comm.size() == 1) {
+      World w = restoreWorld(scene, c);
+      std::vector<double> ms;
+      int sweeps = 0;
+      for (int s = 0; s < steps; ++s) {
+        const auto t0 = Clock::now();
+        step(w);
+        ms.push_back(1e3 * std::chrono::duration<double>(Clock::now() - t0).count());
+        sweeps += w.profile.sweeps;
+      }
+      std::cout << fmt::format("one process, {} solver: median {:.2f} ms per step, {:.1f} sweeps per step\n",
+                               contactSolverInfo(scene.contacts.solver).name, median(ms), double(sweeps) / steps);
+    }
+    DistributedWorld dw = distributeWorld(restoreWorld(scene, c), comm);
+    std::vector<double> ms, wait;
+    std::vector<std::vector<double>> stage_ms(static_cast<int>(Stage::Count));
+    int sweeps = 0;
+    const uint64_t bytes0 = dw.comm.bytesSent(), msgs0 = dw.comm.messagesSent();
+    for (int s = 0; s < steps; ++s) {
+      comm.barrier();
+      const auto t0 = Clock::now();
+      stepDistributed(dw);
+      comm.barrier();
+      ms.push_back(1e3 * std::chrono::duration<double>(Clock::now() - t0).count());
+      wait.push_back(1e3 * dw.stats.exchange_seconds);
+      for (int k = 0; k < static_cast<int>(Stage::Count); ++k) stage_ms[k].push_back(1e3 * dw.w.profile.seconds[k]);
+      sweeps += dw.w.profile.sweeps;
+    }
+    struct Line {
+      double owned, ghosts, border, interior, wait_ms, bytes_per_sweep, msgs_per_step, rss_mb;
+    };
+    const Line mine{double(dw.n_owned), double(dw.stats.ghosts), double(dw.stats.border_rows), double(dw.stats.interior_rows),
+                    median(wait), double(dw.comm.bytesSent() - bytes0) / std::max(1, sweeps),
+                    double(dw.comm.messagesSent() - msgs0) / steps, peakRssMb()};
+    const auto lines = comm.gather<Line>(std::span<const Line>(&mine, 1));
+    if (root) {
+      std::cout << fmt::format("distributed, {} ranks: median {:.2f} ms per step, {:.1f} sweeps per step\n", comm.size(),
+                               median(ms), double(sweeps) / steps);
+      std::string stages;
+      for (int k = 0; k < static_cast<int>(Stage::Count); ++k)
+        if (median(stage_ms[k]) > 0) stages += fmt::format(" {} {:.2f}", stageName(static_cast<Stage>(k)), median(stage_ms[k]));
+      std::cout << "  rank 0's stages (median ms):" << stages << "\n";
+      for (std::size_t r = 0; r < lines.size(); ++r)
+        std::cout << fmt::format("  rank {}: {:.0f} grains, {:.0f} ghosts, {:.0f} border + {:.0f} interior rows; median "
+                                 "{:.2f} ms per step in exchanges; {:.0f} bytes per sweep, {:.0f} messages per step; peak RSS {:.0f} MB\n",
+                                 r, lines[r].owned, lines[r].ghosts, lines[r].border, lines[r].interior, lines[r].wait_ms,
+                                 lines[r].bytes_per_sweep, lines[r].msgs_per_step, lines[r].rss_mb);
+    }
+    return 0;
+  });
+}
