@@ -83,23 +83,30 @@ void makeGhosts(DistributedWorld &dw, double reach) {
   dw.stats.ghosts = ghosts.size();
 }
 
-// The last step's impulses by grain id as a WarmStart in this step's local indices; pairs under
-// both orientations, since detection may name the pair either way round now.
-void localWarmStart(DistributedWorld &dw) {
-  const Grains &g = dw.w.grains;
-  std::vector<int32_t> local(dw.total_grains, -1);
+}  // namespace
+
+// Pairs under both orientations: detection may name a pair either way round now.
+
+WarmStart warmStartFromIds(const Grains &g, std::span<const IdImpulse> warm, uint64_t total_grains) {
+  std::vector<int32_t> local(total_grains, -1);
   for (std::size_t i = 0; i < g.size(); ++i) local[g.id[i]] = static_cast<int32_t>(i);
   std::vector<ContactRow> rows;
-  rows.reserve(2 * dw.warm.size());
-  for (const IdImpulse &e : dw.warm) {
+  rows.reserve(2 * warm.size());
+  for (const IdImpulse &e : warm) {
     const int32_t a = local[e.a];
     const int32_t b = e.b < 0 ? e.b : local[static_cast<uint32_t>(e.b)];
     if (a < 0 || (e.b >= 0 && b < 0)) continue;
     rows.push_back({a, b, 0, 0, 0, 0, e.p});
     if (b >= 0) rows.push_back({b, a, 0, 0, 0, 0, e.p});
   }
-  dw.w.contacts.warm.store(rows, g.size());
+  WarmStart ws;
+  ws.store(rows, g.size());
+  return ws;
 }
+
+namespace {
+
+void localWarmStart(DistributedWorld &dw) { dw.w.contacts.warm = warmStartFromIds(dw.w.grains, dw.warm, dw.total_grains); }
 
 // Rows into [border | interior], each in detection order and then coloured; the rest dropped.
 void splitRows(DistributedWorld &dw, double reach, std::vector<ContactRow> &border, std::vector<ContactRow> &interior) {
@@ -239,27 +246,50 @@ DistributedWorld makeDistributedWorld(const Scene &scene, Grains all, RankComm c
   return distributeWorld(makeWorld(scene, std::move(all)), comm);  // the gas phase starts from the whole packing
 }
 
+std::vector<IdImpulse> warmById(const Grains &g, const WarmStart &ws) {
+  std::vector<IdImpulse> out;
+  for (std::size_t i = 0; i + 1 < ws.start.size() && i < g.size(); ++i)
+    for (uint32_t k = ws.start[i]; k < ws.start[i + 1]; ++k) {
+      const int32_t j = ws.partner[k];
+      // Pairs come under both orientations from warmFromIds: keep one.
+      if (ws.p[k] != 0.0 && (j < 0 || g.id[i] < g.id[j])) out.push_back({g.id[i], j >= 0 ? static_cast<int32_t>(g.id[j]) : j, ws.p[k]});
+      else if (ws.p[k] != 0.0 && j >= 0 && g.id[i] > g.id[j] && ws.lookup(j, static_cast<int32_t>(i)) == 0.0)
+        out.push_back({g.id[i], static_cast<int32_t>(g.id[j]), ws.p[k]});
+    }
+  return out;
+}
+
+WarmStart localWarm(const DistributedWorld &dw) {
+  return warmStartFromIds(dw.w.grains, dw.warm, dw.total_grains);
+}
+
 DistributedWorld distributeWorld(World w, RankComm comm) {
   checkDistributable(w.scene, comm.size());
   DistributedWorld dw;
   dw.comm = comm;
   dw.strips = {comm.size(), w.scene.cell.width};
-  const Grains &g = w.grains;
-  const WarmStart &ws = w.contacts.warm;
-  for (std::size_t i = 0; i + 1 < ws.start.size() && i < g.size(); ++i)
-    for (uint32_t k = ws.start[i]; k < ws.start[i + 1]; ++k)
-      if (ws.p[k] != 0.0) {
-        const int32_t j = ws.partner[k];
-        dw.warm.push_back({g.id[i], j >= 0 ? static_cast<int32_t>(g.id[j]) : j, ws.p[k]});
-      }
-  dw.total_grains = g.size();
+  dw.warm = warmById(w.grains, w.contacts.warm);
+  dw.total_grains = w.grains.size();
   std::vector<uint32_t> mine;
-  for (std::size_t i = 0; i < g.size(); ++i)
-    if (dw.strips.ownerOf(g.x[i].x) == comm.rank()) mine.push_back(static_cast<uint32_t>(i));
+  for (std::size_t i = 0; i < w.grains.size(); ++i)
+    if (dw.strips.ownerOf(w.grains.x[i].x) == comm.rank()) mine.push_back(static_cast<uint32_t>(i));
   dw.w = std::move(w);
   dw.w.grains.permute(mine);
   dw.w.contacts.rows.clear();
   dw.n_owned = mine.size();
+  return dw;
+}
+
+DistributedWorld resumeRank(World local, std::size_t n_owned, uint64_t total_grains, RankComm comm) {
+  checkDistributable(local.scene, comm.size());
+  DistributedWorld dw;
+  dw.comm = comm;
+  dw.strips = {comm.size(), local.scene.cell.width};
+  dw.warm = warmById(local.grains, local.contacts.warm);
+  dw.total_grains = total_grains;
+  dw.w = std::move(local);
+  dw.w.contacts.rows.clear();
+  dw.n_owned = n_owned;
   return dw;
 }
 

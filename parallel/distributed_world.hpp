@@ -63,6 +63,17 @@ DistributedWorld makeDistributedWorld(const Scene &scene, Grains all, RankComm c
 // A one-process state (every rank passes the same, e.g. restored from a checkpoint): each rank keeps
 // its strip's grains with their warm-start impulses, the gas state whole.
 DistributedWorld distributeWorld(World w, RankComm comm);
+// A rank's state as a distributed run left it (its World with grains [own | ghosts], warm start in
+// its local indices, as a checkpoint stores it): the run continues bit-identically on the same
+// number of ranks. `total_grains`: over all ranks.
+DistributedWorld resumeRank(World local, std::size_t n_owned, uint64_t total_grains, RankComm comm);
+// The rank's impulses of the last step as a WarmStart in its local indices (for a checkpoint).
+WarmStart localWarm(const DistributedWorld &dw);
+// Impulses by grain id as a WarmStart in the local indices of `g` (pairs under both orientations);
+// ids < total_grains.
+WarmStart warmStartFromIds(const Grains &g, std::span<const IdImpulse> warm, uint64_t total_grains);
+// The impulses of a warm start by grain id (pairs once, each as stored).
+std::vector<IdImpulse> warmById(const Grains &g, const WarmStart &ws);
 void stepDistributed(DistributedWorld &dw);
 // The observables of the whole state, the same on every rank (sums in rank order). rel_l2 of the
 // contact error is not evaluated (-1): the free velocities of a ghost need the other rank's rows.

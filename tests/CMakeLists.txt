@@ -32,4 +32,9 @@ if(GASGRAIN_HAVE_MPI)
     set_tests_properties(Mpi.Distributed.Ranks${ranks} PROPERTIES TIMEOUT 600 PROCESSORS ${ranks}
       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
   endforeach()
+  add_test(NAME Mpi.ResumeOnAnotherRankCount
+    COMMAND ${PROJECT_SOURCE_DIR}/tests/mpi/resume_other_ranks.sh ${MPIEXEC_EXECUTABLE} $<TARGET_FILE:gasgrain>
+            ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tools/compare-series)
+  set_tests_properties(Mpi.ResumeOnAnotherRankCount PROPERTIES TIMEOUT 600 PROCESSORS 2
+    ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
 endif()

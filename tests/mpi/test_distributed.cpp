@@ -11,7 +11,14 @@
 #include "engine/world.hpp"
 #include "io/scene_file.hpp"
 #include "parallel/distributed_world.hpp"
+#include "io/run_dir.hpp"
+#include "tools/driver/distributed_run.hpp"
 #include "tools/driver/initial_grains.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
 
 namespace gg {
 namespace {
@@ -131,6 +138,42 @@ TEST(Distributed, AgreesWithTheOneProcessStep) {
     EXPECT_NEAR(od.p_bottom, o1.p_bottom, 0.01 * std::abs(o1.p_bottom) + 1e-6);
     EXPECT_NEAR(od.gas_mass, o1.gas_mass, 1e-9 * o1.gas_mass);
     EXPECT_EQ(od.n_grains, o1.n_grains);
+  }
+}
+
+std::string slurp(const std::filesystem::path &p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// A run stopped at 20 steps and resumed to 60 on the same ranks ends with the uninterrupted run's
+// state hash and series.csv, grains having crossed borders before and after the stop.
+TEST(Distributed, ResumeOnTheSameRanksIsBitIdentical) {
+  RankComm comm;
+  Case c = smallCase(true);
+  c.scene.output.series_interval = 10 * c.scene.time.h;
+  // One directory name for all ranks: rank 0's pid is not known to the others, the largest pid is.
+  const auto base = std::filesystem::temp_directory_path() /
+                    ("gasgrain-mpi-resume-" + std::to_string(static_cast<long>(comm.max(static_cast<double>(::getpid())))));
+  const auto full = base / "full", half = base / "half";
+  if (comm.rank() == 0) {
+    prepareRunDirectory(full, true);
+    prepareRunDirectory(half, true);
+  }
+  comm.barrier();
+  Scene to60 = c.scene, to20 = c.scene;
+  to60.time.end = 60 * c.scene.time.h;
+  to20.time.end = 20 * c.scene.time.h;
+  const DistributedRunResult a = runDistributed(to60, c.grains, full, comm, {});
+  const DistributedRunResult b0 = runDistributed(to20, c.grains, half, comm, {});
+  const DistributedRunResult b = resumeDistributed(to60, half, comm, {});
+  EXPECT_EQ(b0.checkpoint_step, 20);
+  if (comm.rank() == 0) {
+    EXPECT_EQ(a.state_hash, b.state_hash);
+    EXPECT_EQ(slurp(full / "series.csv"), slurp(half / "series.csv"));
+    std::filesystem::remove_all(base);
   }
 }
 

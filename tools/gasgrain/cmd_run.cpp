@@ -132,6 +132,10 @@ int resumeCommand(const RunArgs &a, std::size_t workers) {
     if (!std::filesystem::is_directory(dir))
       throw CheckpointError(fmt::format("{}: not a run directory", dir.string()));
     const std::filesystem::path file = checkpointFile(dir);
+    if (!std::filesystem::exists(file) && std::filesystem::exists(dir / "checkpoints" / "ranks.json"))
+      throw CheckpointError(fmt::format("{}: the run was distributed (checkpoints/ranks.json): resume it with mpirun -np N "
+                                        "gasgrain run --resume '{}' (N > 1, any number)",
+                                        dir.string(), dir.string()));
     if (!std::filesystem::exists(file)) {
       const std::filesystem::path prev = checkpointPrevFile(dir);
       throw CheckpointError(std::filesystem::exists(prev)
@@ -251,42 +255,64 @@ int distributedRunCommand(const RunArgs &a, const RankComm &comm) {
   };
   Scene scene;
   Grains grains;
+  const bool resume = !a.resume.empty();
+  const std::string dir = resume ? a.resume : a.out;
   attempt([&] {
-    if (!a.resume.empty()) throw SceneError("--resume", a.resume, "is not available in a distributed run yet (no checkpoints)");
-    if (a.out.empty()) throw SceneError("--out", "", "is required");
-    scene = loadScene(a.scene, a.sets);
+    if (resume) {
+      if (a.has_scene || !a.out.empty() || !a.sets.empty() || a.force)
+        throw SceneError("--resume", a.resume, "takes no SCENE, --out, --set or --force: the run directory holds them");
+      scene = loadScene((std::filesystem::path(a.resume) / "scene.toml").string());
+    } else {
+      if (a.out.empty()) throw SceneError("--out", "", "is required (or --resume DIR)");
+      scene = loadScene(a.scene, a.sets);
+    }
     if (a.has_until) {
       if (!(a.until > 0) || !std::isfinite(a.until))
         throw SceneError("--until", fmt::format("{}", a.until), "must be a positive, finite end time (s)");
       scene.time.end = a.until;
     }
     checkDistributable(scene, comm.size());
-    if (root) {
+    if (root && !resume) {
       checkRunDirectory(a.out, a.force);
       grains = initialGrains(scene, &std::cerr);
     }
   });
   rc = static_cast<int>(comm.max(rc));
-  if (rc == 0 && !root) attempt([&] { grains = initialGrains(scene, nullptr); });
+  if (rc == 0 && !root && !resume) attempt([&] { grains = initialGrains(scene, nullptr); });
   rc = static_cast<int>(comm.max(rc));
-  if (rc == 0 && root) attempt([&] { prepareRunDirectory(a.out, a.force); });
+  if (rc == 0 && root && !resume) attempt([&] { prepareRunDirectory(a.out, a.force); });
   rc = static_cast<int>(comm.max(rc));
   if (rc != 0) {
     if (!message.empty() && (root || rc != 2))
       std::cerr << fmt::format("gasgrain run: error{}: {}\n", root ? "" : fmt::format(" (rank {})", comm.rank()), message);
     return rc;
   }
-  if (root && !a.quiet)
+  if (root && !a.quiet && !resume)
     std::cerr << fmt::format("gasgrain: scene '{}': {} grains, {}; to t = {} s with h = {} s on {} MPI ranks of {} TBB "
                              "workers (strips {:.4g} mm wide), outputs in {}\n",
                              scene.name, grains.size(), scene.gas.enabled ? "gas on" : "dry", scene.time.end, scene.time.h,
-                             comm.size(), tbb::this_task_arena::max_concurrency(), 1e3 * scene.cell.width / comm.size(), a.out)
+                             comm.size(), tbb::this_task_arena::max_concurrency(), 1e3 * scene.cell.width / comm.size(), dir)
               << std::flush;
+  DistributedRunOptions opts;
+  opts.log = &std::cerr;
+  opts.progress = opts.summary = !a.quiet;
+  if (resume) {
+    // A checkpoint set that cannot be resumed is refused on every rank before anything is written.
+    try {
+      return resumeDistributed(scene, dir, comm, opts).exit_code;
+    } catch (const CheckpointError &e) {
+      if (root) std::cerr << "gasgrain run: error: cannot resume: " << e.what() << "\n";
+      return 2;
+    } catch (const SceneError &e) {
+      if (root) std::cerr << "gasgrain run: error: cannot resume: " << e.what() << "\n";
+      return 2;
+    } catch (const std::exception &e) {
+      std::cerr << fmt::format("\ngasgrain run: error (rank {}): {}\n", comm.rank(), e.what()) << std::flush;
+      comm.abort(1);
+    }
+  }
   try {
-    DistributedRunOptions opts;
-    opts.log = &std::cerr;
-    opts.progress = opts.summary = !a.quiet;
-    return runDistributed(scene, std::move(grains), a.out, comm, opts);
+    return runDistributed(scene, std::move(grains), dir, comm, opts).exit_code;
   } catch (const std::exception &e) {
     std::cerr << fmt::format("\ngasgrain run: error (rank {}): {}\n", comm.rank(), e.what()) << std::flush;
     comm.abort(1);
@@ -364,7 +390,8 @@ void addRunCommand(CLI::App &app) {
       "infinite; nothing of that step is written and the last checkpoint is kept), 130 stopped by SIGINT, 143 "
       "stopped by SIGTERM.\n"
       "Under mpirun -np N (N > 1; a build with MPI) the run is distributed over N ranks, the cell in vertical "
-      "strips: the same outputs from rank 0, no checkpoints and no --resume yet; Gauss-Seidel contact solvers only, "
+      "strips: the same outputs from rank 0, a checkpoint file per rank, --resume on the same number of ranks "
+      "bit-identical, on another within the solver tolerance; Gauss-Seidel contact solvers only, "
       "each rank running the coloured sweep (docs/SCALING.md). Give each rank its share of the cores with --threads.\n"
       "Examples:\n"
       "  gasgrain run --out runs/default\n"
