@@ -8,5 +8,5 @@ target_compile_definitions(gasgrain_bench PRIVATE GASGRAIN_SOURCE_DIR="${PROJECT
 # The distributed step on a stored state, run under mpirun (bench/README.md), where MPI was found.
 if(GASGRAIN_HAVE_MPI)
   add_executable(gasgrain_mpi_bench mpi_step.cpp)
-  target_link_libraries(gasgrain_mpi_bench PRIVATE gasgrain_driver fmt::fmt gasgrain_warnings)
+  target_link_libraries(gasgrain_mpi_bench PRIVATE gasgrain_driver fmt::fmt benchmark::benchmark gasgrain_warnings)
 endif()

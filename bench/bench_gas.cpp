@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "engine/gas/gas_phase.hpp"
+#include "solvers/pressure/petsc_solver.hpp"
 
 namespace {
 
@@ -139,6 +140,10 @@ StepTime cholmodReference(int nx) {
 void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supernodal, int lag, int guess = -1,
                      bool parallel_solve = true) {
   const int nx = static_cast<int>(state.range(0));
+  if (kind == PressureSolverKind::Petsc && !gg::petscAvailable()) {
+    state.SkipWithError("petsc: not in this build");
+    return;
+  }
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
   const StepTime ref = cholmodReference(nx);
   Grains g = paperGrains();
@@ -152,7 +157,7 @@ void BM_PressureStep(benchmark::State &state, PressureSolverKind kind, bool supe
   for (int k = 0; k < warm; ++k) timedStep(gas, g);
   // cg-lagged: one benchmark iteration = one full refresh cycle of `lag` steps, so that the refresh
   // is amortised exactly; the others: one step. The reported (manual) time is the solves' alone.
-  const int per_iter = kind == PressureSolverKind::CgLagged ? lag : 1;
+  const int per_iter = kind == PressureSolverKind::CgLagged || kind == PressureSolverKind::Petsc ? lag : 1;
   double total = 0, cpu = 0, iters = 0;
   long n = 0;
   bool ok = true;
@@ -197,6 +202,10 @@ GAS_PRESSURE_BENCH(cholmod_supernodal, PressureSolverKind::Cholmod, true, 10, GA
 GAS_PRESSURE_BENCH(umfpack, PressureSolverKind::Umfpack, false, 10, GAS_ALL_GRIDS);
 GAS_PRESSURE_BENCH(cg, PressureSolverKind::Cg, false, 10, GAS_ALL_GRIDS);
 GAS_PRESSURE_BENCH(cg_lagged, PressureSolverKind::CgLagged, false, 10, GAS_ALL_GRIDS);
+// PETSc's CG + BoomerAMG (gas.solver = "petsc"), the hierarchy rebuilt every step (lag 1) and every 10
+// steps; one process here (across ranks: gasgrain_mpi_bench --gas-solver petsc).
+GAS_PRESSURE_BENCH(petsc_1, PressureSolverKind::Petsc, false, 1, GAS_ALL_GRIDS);
+GAS_PRESSURE_BENCH(petsc, PressureSolverKind::Petsc, false, 10, GAS_ALL_GRIDS);
 GAS_PRESSURE_BENCH(cg_lagged_25, PressureSolverKind::CgLagged, false, 25, GAS_SMALL_GRIDS);
 GAS_PRESSURE_BENCH(cg_lagged_50, PressureSolverKind::CgLagged, false, 50, GAS_SMALL_GRIDS);
 // The same with CHOLMOD's supernodal factor as the preconditioner (gas.supernodal): its triangular

@@ -1,4 +1,5 @@
-// gasgrain_mpi_bench CHECKPOINT [--steps N]: the distributed step on a stored state, under
+// gasgrain_mpi_bench CHECKPOINT [--steps N] [--threads W] [--gas-solver NAME]: the distributed step
+// on a stored state (with another pressure solver where asked, started afresh from its p), under
 // `mpirun -np R` (or alone: one rank). From the same state each time it times N steps of
 //   - the one-process engine step with the scene's own contact solver (alone only: the baseline), and
 //   - the distributed step (parallel/distributed_world.hpp) on the R ranks,
@@ -14,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_common.hpp"
 #include "core/workers.hpp"
 #include "io/checkpoint.hpp"
 #include "io/scene_file.hpp"
@@ -50,20 +52,30 @@ int main(int argc, char **argv) {
     return 2;
   }
   int steps = 10, threads = 1;
+  std::string gas_solver;
   for (int k = 2; k + 1 < argc; k += 2) {
     const std::string a = argv[k];
     if (a == "--steps") steps = std::stoi(argv[k + 1]);
     else if (a == "--threads") threads = std::stoi(argv[k + 1]);
+    else if (a == "--gas-solver") gas_solver = argv[k + 1];
   }
-  const Checkpoint c = readCheckpoint(argv[1]);
-  const Scene scene = parseScene(c.scene_toml, argv[1]);
+  Checkpoint c = readCheckpoint(argv[1]);
+  const Scene stored = parseScene(c.scene_toml, argv[1]);
+  const Scene scene = gas_solver.empty() ? stored : parseScene(c.scene_toml, argv[1], {"gas.solver=" + gas_solver});
+  bench::restartPressureSolverIfChanged(c, scene.gas.solver, stored.gas.solver);
+  // The stored state under the timed scene (restoreState: no scene check, the hash is).
+  auto restored = [&] {
+    World w = makeWorld(scene, Grains{});
+    restoreState(w, c);
+    return w;
+  };
   return withWorkers(threads, [&] {
     const bool root = comm.rank() == 0;
     if (root)
-      std::cout << fmt::format("state {}: t = {:.3f} ms, {} ranks of {} workers, {} steps each\n", argv[1], 1e3 * c.t,
-                               comm.size(), threads, steps);
+      std::cout << fmt::format("state {}: t = {:.3f} ms, {} ranks of {} workers, {} steps each, gas.solver = {}\n", argv[1],
+                               1e3 * c.t, comm.size(), threads, steps, pressureSolverName(scene.gas.solver));
     if (comm.size() == 1) {
-      World w = restoreWorld(scene, c);
+      World w = restored();
       std::vector<double> ms;
       int sweeps = 0;
       for (int s = 0; s < steps; ++s) {
@@ -75,7 +87,7 @@ int main(int argc, char **argv) {
       std::cout << fmt::format("one process, {} solver: median {:.2f} ms per step, {:.1f} sweeps per step\n",
                                contactSolverInfo(scene.contacts.solver).name, median(ms), double(sweeps) / steps);
     }
-    DistributedWorld dw = distributeWorld(restoreWorld(scene, c), comm);
+    DistributedWorld dw = distributeWorld(restored(), comm);
     std::vector<double> ms, wait;
     std::vector<std::vector<double>> stage_ms(static_cast<int>(Stage::Count));
     int sweeps = 0;

@@ -62,7 +62,8 @@ constexpr std::string_view contactSolverName(ContactSolverKind k) { return conta
   X(Cholmod, "cholmod")        \
   X(Umfpack, "umfpack")        \
   X(Cg, "cg")                  \
-  X(CgLagged, "cg-lagged")
+  X(CgLagged, "cg-lagged")     \
+  X(Petsc, "petsc")
 
 enum class PressureSolverKind { GG_PRESSURE_SOLVERS(GG_ENUM_VALUE) };
 #undef GG_ENUM_VALUE

@@ -108,13 +108,22 @@ namespace {
 
 void localWarmStart(DistributedWorld &dw) { dw.w.contacts.warm = warmStartFromIds(dw.w.grains, dw.warm, dw.total_grains); }
 
+bool bandedInterior(const DistributedWorld &dw) { return dw.w.scene.contacts.solver == ContactSolverKind::Banded; }
+
 // Rows into [border | interior], each in detection order and then coloured; the rest dropped.
 void splitRows(DistributedWorld &dw, double reach, std::vector<ContactRow> &border, std::vector<ContactRow> &interior) {
   ContactState &c = dw.w.contacts;
   const Grains &g = dw.w.grains;
   border.clear();
   interior.clear();
-  for (const ContactRow &r : c.rows) {
+  // The interior rows keep detection's strips (banded sweep): strip s starts where its first row
+  // would have gone.
+  std::vector<uint32_t> &sb = dw.interior_strip_begin;
+  sb.assign(c.strip_begin.size(), 0);
+  std::size_t strip = 0;
+  for (std::size_t k = 0; k < c.rows.size(); ++k) {
+    while (strip < c.strip_begin.size() && c.strip_begin[strip] <= k) sb[strip++] = static_cast<uint32_t>(interior.size());
+    const ContactRow &r = c.rows[k];
     const double xa = g.x[r.i].x, xb = r.j >= 0 ? g.x[r.j].x : xa;
     switch (rowGroup(dw.strips, dw.comm.rank(), xa, xb, reach)) {
       case RowGroup::Border: border.push_back(r); break;
@@ -122,9 +131,13 @@ void splitRows(DistributedWorld &dw, double reach, std::vector<ContactRow> &bord
       case RowGroup::Elsewhere: break;
     }
   }
+  while (strip < sb.size()) sb[strip++] = static_cast<uint32_t>(interior.size());
   const int colours = dw.w.scene.contacts.max_colours;
   colourContacts(border, g.size(), colours, dw.border_layout, c.scratch);
-  colourContacts(interior, g.size(), colours, dw.interior_layout, c.scratch);
+  if (bandedInterior(dw))
+    colourBands(interior, sb, dw.w.scene.contacts.bands, g.size(), colours, dw.interior_bands, c.scratch);
+  else
+    colourContacts(interior, g.size(), colours, dw.interior_layout, c.scratch);
   dw.n_border_rows = static_cast<uint32_t>(border.size());
   c.rows.clear();
   c.rows.insert(c.rows.end(), border.begin(), border.end());
@@ -187,7 +200,9 @@ void solveContacts(DistributedWorld &dw, const StepContext &ctx, StepProfile &pr
     std::pair<double, double> b{0, 0}, i{0, 0};
     if (!border.empty()) b = dw.gs.sweep(border, dw.border_layout, g.v, g.inv_mass, prm.relaxation);
     timed([&] { ghostsToOwner(dw, false, {}); });
-    if (!interior.empty()) i = dw.gs.sweep(interior, dw.interior_layout, g.v, g.inv_mass, prm.relaxation);
+    if (!interior.empty())
+      i = bandedInterior(dw) ? dw.banded.sweep(interior, dw.interior_bands, g.v, g.inv_mass, prm.relaxation)
+                             : dw.gs.sweep(interior, dw.interior_layout, g.v, g.inv_mass, prm.relaxation);
     double sums[2] = {b.first + i.first, b.second + i.second};
     timed([&] {
       ownerToGhosts(dw);

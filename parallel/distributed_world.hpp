@@ -4,7 +4,8 @@
 // of its left neighbour; the gas grid is whole on every rank (the smoothing's node sums are summed
 // over the ranks and every rank solves the same pressure system, so it holds the same p). The
 // contact rows are split into border and interior rows, each coloured, and solved by the coloured
-// Gauss-Seidel sweep with the two exchanges per sweep that keep it an exact Gauss-Seidel sweep.
+// Gauss-Seidel sweep (the interior rows by the banded sweep where the scene asks for it) with the two
+// exchanges per sweep that keep it an exact Gauss-Seidel sweep.
 // The result depends on the number of ranks (the sweep order does), never on the number of TBB
 // workers, and two runs on the same number of ranks are bit-identical.
 #include <cstdint>
@@ -47,15 +48,18 @@ struct DistributedWorld {
   RankComm comm;
   std::vector<IdImpulse> warm;       // the last step's impulses of this rank's rows, by grain id
   uint32_t n_border_rows = 0;        // w.contacts.rows = [border rows | interior rows]
-  ColourLayout border_layout, interior_layout;
+  ColourLayout border_layout, interior_layout;  // interior_layout: with the coloured sweep
+  BandColourLayout interior_bands;              // with the banded sweep (contacts.solver = "banded")
+  std::vector<uint32_t> interior_strip_begin;   // the interior rows' detection strips
   ColouredGS gs;
+  BandedGS banded;
   std::vector<uint32_t> to_right;    // own grains that the right neighbour holds as ghosts, in its order
   RankStepStats stats;
   uint64_t total_grains = 0;         // over all ranks (-)
 };
 
 // The contact solvers a distributed run can take: the Gauss-Seidel family, which it runs as the
-// coloured sweep on each rank. Others, rain and the active set are refused (SceneError), as is a
+// coloured sweep on each rank (banded: the interior rows banded, the border rows coloured). Others, rain and the active set are refused (SceneError), as is a
 // cell too narrow for the ranks.
 void checkDistributable(const Scene &scene, int ranks);
 // Every rank passes the same initial grains; each keeps its strip's.

@@ -5,6 +5,8 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include "solvers/pressure/petsc_solver.hpp"
+
 namespace gg {
 
 MpiSession::MpiSession() {
@@ -12,7 +14,10 @@ MpiSession::MpiSession() {
   MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided);
 }
 
-MpiSession::~MpiSession() { MPI_Finalize(); }
+MpiSession::~MpiSession() {
+  petscFinalizeIfInitialized();  // PETSc (gas.solver = "petsc") must end before MPI does
+  MPI_Finalize();
+}
 
 bool MpiSession::launchedByMpirun() {
   for (const char *v : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK"})

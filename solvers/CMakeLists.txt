@@ -11,3 +11,9 @@ target_compile_definitions(gasgrain_solvers PUBLIC EIGEN_DONT_PARALLELIZE)
 # contact solvers, whatever the target.
 file(GLOB contact_solver_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/contact/*.cpp)
 set_source_files_properties(${contact_solver_sources} PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+
+# gas.solver = "petsc" (CG + BoomerAMG, across the ranks of a distributed run) where PETSc was found.
+if(GASGRAIN_HAVE_PETSC)
+  target_link_libraries(gasgrain_solvers PRIVATE PkgConfig::PETSC MPI::MPI_CXX)
+  target_compile_definitions(gasgrain_solvers PRIVATE GASGRAIN_HAVE_PETSC=1)
+endif()

@@ -12,6 +12,7 @@
 #include <cstring>
 #include <sstream>
 
+#include "solvers/pressure/petsc_solver.hpp"
 #include "core/hash.hpp"
 #include "io/atomic_file.hpp"
 #include "io/checkpoint.hpp"
@@ -188,6 +189,15 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Resume,
                                            ResumeCase{"gas_umfpack", withGasSolver(PressureSolverKind::Umfpack), 130},
                                            ResumeCase{"gas_cg", withGasSolver(PressureSolverKind::Cg), 130},
                                            ResumeCase{"gas_cg_lagged", withGasSolver(PressureSolverKind::CgLagged), 130}),
+                         [](const auto &param_info) { return std::string(param_info.param.name); });
+
+// gas.solver = "petsc" where this build has it: its hierarchy is rebuilt from the stored values of the
+// last refresh (lag 7: the checkpoint falls inside a lag period).
+std::vector<ResumeCase> petscCases() {
+  if (!petscAvailable()) return {};
+  return {ResumeCase{"gas_petsc", withGasSolver(PressureSolverKind::Petsc), 130}};
+}
+INSTANTIATE_TEST_SUITE_P(Petsc, Resume, ::testing::ValuesIn(petscCases()),
                          [](const auto &param_info) { return std::string(param_info.param.name); });
 
 // What the checkpoint stores beyond positions, velocities and p matters: leaving out the warm start

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "engine/gas/gas_phase.hpp"
+#include "solvers/pressure/petsc_solver.hpp"
 #include "engine/world.hpp"
 #include "solvers/pressure/pressure_solver.hpp"
 #include "tests/test_gas_support.hpp"
@@ -166,8 +167,16 @@ TEST(GasPressure, OpenTopWallModeDecays) {
   }
 }
 
-const PressureSolverKind kAllSolvers[] = {PressureSolverKind::Cholmod, PressureSolverKind::Umfpack,
-                                          PressureSolverKind::Cg, PressureSolverKind::CgLagged};
+// Every pressure solver of this build (petsc where PETSc was found).
+const std::vector<PressureSolverKind> kAllSolvers = [] {
+  std::vector<PressureSolverKind> k = {PressureSolverKind::Cholmod, PressureSolverKind::Umfpack, PressureSolverKind::Cg,
+                                       PressureSolverKind::CgLagged};
+  if (petscAvailable()) k.push_back(PressureSolverKind::Petsc);
+  return k;
+}();
+bool iterative(PressureSolverKind k) {
+  return k == PressureSolverKind::Cg || k == PressureSolverKind::CgLagged || k == PressureSolverKind::Petsc;
+}
 
 TEST(GasPressure, GasMassConservedWithFrozenGrains) {
   // Frozen grains (v = 0, no smoothing update): sum_c phi_c l^2 (p^{n+1} - p^n) = h sum_c r_c, r the
@@ -196,7 +205,7 @@ TEST(GasPressure, GasMassConservedWithFrozenGrains) {
     // Stronger: the deviation part alone, relative to its own size. Direct solvers: round-off (~1e-14
     // per step, 50 steps). CG stops at |r| < 1e-10 |b|; the mass error per step is bounded by
     // h sqrt(N) |r| ~ 1e-10 sqrt(N) |phi l^2 p| ~ 1e-10 of sum phi |p| l^2, 50 steps -> 5e-9.
-    EXPECT_LT(dev_drift, kind == PressureSolverKind::Cg || kind == PressureSolverKind::CgLagged ? 5e-9 : 1e-11);
+    EXPECT_LT(dev_drift, iterative(kind) ? 5e-9 : 1e-11);
   }
 }
 
@@ -246,11 +255,13 @@ TEST(GasPressure, SolversAgreeOnOneStep) {
     bool supernodal, parallel_solve;
     const char *name;
   };
-  for (Case c : {Case{PressureSolverKind::Cholmod, false, false, "cholmod-serial-solve"},
-                 Case{PressureSolverKind::Cholmod, true, true, "cholmod-supernodal"},
-                 Case{PressureSolverKind::Umfpack, false, true, "umfpack"}, Case{PressureSolverKind::Cg, false, true, "cg"},
-                 Case{PressureSolverKind::CgLagged, false, true, "cg-lagged"},
-                 Case{PressureSolverKind::CgLagged, false, false, "cg-lagged-serial"}}) {
+  std::vector<Case> cases = {Case{PressureSolverKind::Cholmod, false, false, "cholmod-serial-solve"},
+                             Case{PressureSolverKind::Cholmod, true, true, "cholmod-supernodal"},
+                             Case{PressureSolverKind::Umfpack, false, true, "umfpack"}, Case{PressureSolverKind::Cg, false, true, "cg"},
+                             Case{PressureSolverKind::CgLagged, false, true, "cg-lagged"},
+                             Case{PressureSolverKind::CgLagged, false, false, "cg-lagged-serial"}};
+  if (petscAvailable()) cases.push_back(Case{PressureSolverKind::Petsc, false, true, "petsc"});
+  for (Case c : cases) {
     const double d = relDiff(stepWith(c.kind, c.supernodal, c.parallel_solve), ref);
     std::printf("  %-18s |p - p_cholmod| / |p_cholmod| = %.3e\n", c.name, d);
     EXPECT_LT(d, 1e-8) << c.name;

@@ -4,6 +4,7 @@
 // reuses its workspaces through cholmod_solve2; Eigen's CG keeps four internal vectors per call and
 // UMFPACK its refinement workspace, which we do not control).
 #include "solvers/pressure/pressure_solver.hpp"
+#include "solvers/pressure/petsc_solver.hpp"
 
 #include <fmt/format.h>
 
@@ -297,11 +298,21 @@ struct CgLaggedSolver {
   }
 };
 
+// petsc: CG + BoomerAMG across the ranks (petsc_solver.hpp), the hierarchy refreshed as cg-lagged's factor.
+struct PetscSolver {
+  PetscPressureSolver p;
+  explicit PetscSolver(const GasSettings &s) : p(s) {}
+  static constexpr PressureSystem system = PressureSystem::Symmetric;
+  bool analyze(const PressureMatrix &A) { return p.analyze(A); }
+  PressureSolveStatus solve(const PressureMatrix &A, const Vec &b, Vec &x) { return p.solve(A, b, x); }
+};
+
 }  // namespace
 
 // Restart state: only cg-lagged carries any (its factor is rebuilt from the saved values).
 namespace {
 PressureSolver::State solverState(const CgLaggedSolver &s) { return {s.solves, s.factor_values}; }
+PressureSolver::State solverState(const PetscSolver &s) { return {s.p.solves(), s.p.refreshValues()}; }
 template <class S>
 PressureSolver::State solverState(const S &) { return {}; }
 
@@ -313,6 +324,9 @@ bool restoreSolver(CgLaggedSolver &s, PressureMatrix &A, const PressureSolver::S
   std::copy(st.factor_values.begin(), st.factor_values.end(), A.valuePtr());
   return s.factor.factorize(A);
 }
+bool restoreSolver(PetscSolver &s, PressureMatrix &A, const PressureSolver::State &st) {
+  return s.p.restore(A, static_cast<long>(st.solves), st.factor_values);
+}
 template <class S>
 bool restoreSolver(S &, PressureMatrix &, const PressureSolver::State &st) {
   return st.solves == 0 && st.factor_values.empty();
@@ -321,7 +335,7 @@ bool restoreSolver(S &, PressureMatrix &, const PressureSolver::State &st) {
 
 // The solvers hold library objects that cannot move (UmfPackLU), so the variant is emplaced in place.
 struct PressureSolver::Impl {
-  std::variant<std::monostate, CholmodSolver, UmfpackSolver, CgSolver, CgLaggedSolver> s;
+  std::variant<std::monostate, CholmodSolver, UmfpackSolver, CgSolver, CgLaggedSolver, PetscSolver> s;
   PressureSystem system = PressureSystem::Symmetric;
   bool analysed = false;
 };
@@ -332,6 +346,7 @@ PressureSolver::PressureSolver(const GasSettings &settings) : impl_(std::make_un
     case PressureSolverKind::Umfpack: impl_->s.emplace<UmfpackSolver>(settings); break;
     case PressureSolverKind::Cg: impl_->s.emplace<CgSolver>(settings); break;
     case PressureSolverKind::CgLagged: impl_->s.emplace<CgLaggedSolver>(settings); break;
+    case PressureSolverKind::Petsc: impl_->s.emplace<PetscSolver>(settings); break;
   }
   impl_->system = std::visit(
       [](auto &x) {
