@@ -52,6 +52,9 @@ struct GrainSettings {
   // Packing file (source = packing) and its placement.
   std::string packing_file;
   PackingTransform transform = PackingTransform::None;
+  // n x n copies of the packing side by side and stacked (tools/driver/tile_packing.hpp), before
+  // the transform: a large packing from a stored one without settling anew (-); 1 = the packing.
+  int packing_tiles = 1;
   double trim_depth = 0.0;        // FlipTrim: depth below the free surface removed before flipping (m)
   double remove_above = 0.0;      // crop: drop grains whose centre lies above this height (m); 0 = keep all
   // Labels: horizontal bands of initial position, alternating 0/1, this thick (m); 0 = no labels.

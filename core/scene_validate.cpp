@@ -122,6 +122,8 @@ void validateGrainSettings(const Scene &s) {
   nonNegative("grains.band_height", g.band_height, "m", "; 0 = no band labels");
   // Far below any physical scale: 1e-3 d is the default overlap tolerance, so a perturbed packing
   // stays a valid input.
+  if (g.packing_tiles < 1 || g.packing_tiles > 16)
+    refuse("grains.packing_tiles", std::to_string(g.packing_tiles), "must be 1 to 16 (n x n copies of the packing)");
   inRange("grains.perturbation", g.perturbation, 0, 1e-3, false, false, "d, the grain's own diameter; 0 = off");
   if (g.perturbation_seed > static_cast<uint64_t>(INT64_MAX))
     refuse("grains.perturbation_seed", std::to_string(g.perturbation_seed),

@@ -395,6 +395,7 @@ const std::vector<Field> &fields() {
       field("grains", "lattice_spacing", &S::grains, &GrainSettings::lattice_spacing),
       field("grains", "packing_file", &S::grains, &GrainSettings::packing_file),
       field("grains", "transform", &S::grains, &GrainSettings::transform),
+      field("grains", "packing_tiles", &S::grains, &GrainSettings::packing_tiles),
       field("grains", "trim_depth", &S::grains, &GrainSettings::trim_depth, "m"),
       field("grains", "remove_above", &S::grains, &GrainSettings::remove_above, "m"),
       field("grains", "band_height", &S::grains, &GrainSettings::band_height, "m"),

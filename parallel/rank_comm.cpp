@@ -33,13 +33,34 @@ RankComm::RankComm() {
 void RankComm::sum(std::span<double> values) const {
   if (size_ == 1 || values.empty()) return;
   const int n = static_cast<int>(values.size());
-  std::vector<double> all(static_cast<std::size_t>(n) * size_);
-  MPI_Allgather(values.data(), n, MPI_DOUBLE, all.data(), n, MPI_DOUBLE, MPI_COMM_WORLD);
-  for (int k = 0; k < n; ++k) {
-    double s = all[k];
-    for (int r = 1; r < size_; ++r) s += all[static_cast<std::size_t>(r) * n + k];
-    values[k] = s;
+  if (n < 4096 * size_) {
+    // Short: every rank's values to every rank (size x n doubles each), added where they arrive.
+    std::vector<double> all(static_cast<std::size_t>(n) * size_);
+    MPI_Allgather(values.data(), n, MPI_DOUBLE, all.data(), n, MPI_DOUBLE, MPI_COMM_WORLD);
+    for (int k = 0; k < n; ++k) {
+      double s = all[k];
+      for (int r = 1; r < size_; ++r) s += all[static_cast<std::size_t>(r) * n + k];
+      values[k] = s;
+    }
+    return;
   }
+  // Long (the smoothing's node sums): rank r adds up chunk r from all ranks, in rank order, and the
+  // chunks are gathered back: ~2 n doubles per rank instead of size x n, the same bits.
+  std::vector<int> off(size_ + 1), len(size_);
+  for (int r = 0; r <= size_; ++r) off[r] = static_cast<int>(static_cast<int64_t>(n) * r / size_);
+  for (int r = 0; r < size_; ++r) len[r] = off[r + 1] - off[r];
+  const int mine = len[rank_];
+  std::vector<int> rcounts(size_, mine), rdispls(size_);
+  for (int q = 0; q < size_; ++q) rdispls[q] = q * mine;
+  std::vector<double> got(static_cast<std::size_t>(mine) * size_), chunk(mine);
+  MPI_Alltoallv(values.data(), len.data(), off.data(), MPI_DOUBLE, got.data(), rcounts.data(), rdispls.data(),
+                MPI_DOUBLE, MPI_COMM_WORLD);
+  for (int k = 0; k < mine; ++k) {
+    double s = got[k];
+    for (int q = 1; q < size_; ++q) s += got[static_cast<std::size_t>(q) * mine + k];
+    chunk[k] = s;
+  }
+  MPI_Allgatherv(chunk.data(), mine, MPI_DOUBLE, values.data(), len.data(), off.data(), MPI_DOUBLE, MPI_COMM_WORLD);
 }
 
 double RankComm::sum(double value) const {

@@ -372,6 +372,7 @@ Scene everyFieldChanged() {
   g.band_height = 2e-3;
   g.perturbation = 1e-9;
   g.perturbation_seed = 9007199254740995ull;  // not a double either
+  g.packing_tiles = 3;
   g.list = {{0.001, 0.002, 1.4e-4, 0.1, -0.2, 7}, {std::numbers::pi * 1e-3, 0.003, 1.5e-4, 0, 0, -1}};
   s.rain = {17, 0.02, 3e-3, 0.05, 2e-4, 3.5};
   s.gravity = {false, 9.80665};
@@ -457,6 +458,7 @@ TEST(SceneFile, RoundTripReproducesEveryField) {
   EXPECT_EQ(r.grains.perturbation, 1e-9);
   EXPECT_EQ(r.grains.perturbation_seed, 9007199254740995ull);
   EXPECT_EQ(r.grains.transform, PackingTransform::FlipTrim);
+  EXPECT_EQ(r.grains.packing_tiles, 3);
   ASSERT_EQ(r.grains.list.size(), 2u);
   EXPECT_EQ(r.grains.list[1].x, std::numbers::pi * 1e-3);
   EXPECT_EQ(r.grains.list[0].label, 7);
@@ -556,8 +558,10 @@ TEST(SceneBuiltin, PackingReferencesPointAtMatchingPackingScenes) {
     const Scene p = loadScene(s.grains.packing_file.substr(1));
     EXPECT_TRUE(p.grains.source == GrainSource::Deposit || p.grains.source == GrainSource::Rain) << name;
     EXPECT_FALSE(p.gas.enabled) << p.name << ": packings are made with the gas off";
-    EXPECT_EQ(p.cell.width, s.cell.width) << name;
-    EXPECT_EQ(p.cell.height, s.cell.height) << name;
+    // A tiled packing (grains.packing_tiles = n) fills a cell n times the packing scene's.
+    const int n = s.grains.packing_tiles;
+    EXPECT_EQ(n * p.cell.width, s.cell.width) << name;
+    EXPECT_EQ(n * p.cell.height, s.cell.height) << name;
     EXPECT_EQ(p.grains.d_min, s.grains.d_min) << name;
     EXPECT_EQ(p.grains.d_max, s.grains.d_max) << name;
     // Same grid spacing l = 0.35 mm in every flipped run (160 across 56 mm).

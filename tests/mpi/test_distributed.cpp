@@ -43,6 +43,26 @@ Case smallCase(bool gas) {
 // Every rank's verdict: true only where all ranks hold it.
 bool everywhere(const RankComm &comm, bool ok) { return comm.max(ok ? 0.0 : 1.0) == 0.0; }
 
+// RankComm::sum adds in rank order on both of its paths (all-gather for short arrays, chunks added
+// where they are owned for long ones): each element is the same bits as the sum a single process
+// forms from rank 0's value onward.
+TEST(Distributed, SumsAddInRankOrderOnBothPaths) {
+  RankComm comm;
+  auto value = [](int r, int k) { return std::sin(1000.0 * r + 0.37 * k) * std::pow(10.0, (k % 7) - 3); };
+  for (int n : {100, 4096 * comm.size() + 13}) {
+    std::vector<double> v(n);
+    for (int k = 0; k < n; ++k) v[k] = value(comm.rank(), k);
+    comm.sum(v);
+    bool same = true;
+    for (int k = 0; k < n; ++k) {
+      double s = value(0, k);
+      for (int r = 1; r < comm.size(); ++r) s += value(r, k);
+      same &= v[k] == s;
+    }
+    EXPECT_TRUE(everywhere(comm, same)) << n << " values";
+  }
+}
+
 TEST(Distributed, EveryGrainIsOnExactlyOneRankInItsStrip) {
   RankComm comm;
   Case c = smallCase(false);

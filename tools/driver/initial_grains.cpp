@@ -1,4 +1,5 @@
 #include "tools/driver/initial_grains.hpp"
+#include "tools/driver/tile_packing.hpp"
 
 #include <fmt/format.h>
 
@@ -104,7 +105,7 @@ Grains initialGrains(const Scene &s, std::ostream *log) {
       throw SceneError("grains.packing_file", file, e.what());
     }
   }
-  Grains g = std::move(p.grains);
+  Grains g = s.grains.packing_tiles > 1 ? tilePacking(p, s.grains.packing_tiles).grains : std::move(p.grains);
   placePacking(g, s);
   return g;
 }
