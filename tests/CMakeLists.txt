@@ -20,6 +20,10 @@ add_test(NAME Layers.WrongIncludeIsRefused
 set_tests_properties(Layers.WrongIncludeIsRefused PROPERTIES
   PASS_REGULAR_EXPRESSION "solvers may not include engine/world.hpp \\(engine\\)")
 
+# The study tools' arithmetic (ensemble-accuracy's deviations in spreads, strip-balance's counts) on
+# inputs with known answers; they run under the python that has Debian's numpy, h5py and scipy.
+add_test(NAME Tools.StudyTools COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_study_tools.py)
+
 # The distributed step under mpiexec on 1, 2 and 3 ranks (3 oversubscribed on a 2-core machine),
 # where MPI was found (GASGRAIN_MPI). Allowed to run as root: CI runs as root in a container.
 if(GASGRAIN_HAVE_MPI)

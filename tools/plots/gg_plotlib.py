@@ -14,6 +14,11 @@ try:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: F401  (re-exported for the scripts)
 except ImportError as exc:  # pragma: no cover - depends on the machine
+    # A python without them (a pyenv one, say) hands the script to the system's, where Debian's
+    # packages are ($GASGRAIN_PYTHON first), as `gasgrain analyze` looks for one.
+    for _exe in (os.environ.get("GASGRAIN_PYTHON"), "/usr/bin/python3"):
+        if _exe and os.path.exists(_exe) and os.path.realpath(_exe) != os.path.realpath(sys.executable):
+            os.execv(_exe, [_exe] + sys.argv)
     sys.stderr.write(
         "gasgrain plots: %s\n  needs python3 with matplotlib and numpy "
         "(Debian: apt-get install python3-matplotlib python3-numpy, or tools/setup.sh)\n" % exc
