@@ -1,6 +1,6 @@
 find_package(benchmark REQUIRED)
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-list(REMOVE_ITEM bench_sources ${CMAKE_CURRENT_SOURCE_DIR}/mpi_step.cpp)
+list(REMOVE_ITEM bench_sources ${CMAKE_CURRENT_SOURCE_DIR}/mpi_step.cpp ${CMAKE_CURRENT_SOURCE_DIR}/siconos_lcp.cpp)
 add_executable(gasgrain_bench ${bench_sources})
 target_link_libraries(gasgrain_bench PRIVATE gasgrain_driver SuiteSparse::SuiteSparse fmt::fmt benchmark::benchmark gasgrain_warnings)
 target_compile_definitions(gasgrain_bench PRIVATE GASGRAIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -10,3 +10,15 @@ if(GASGRAIN_HAVE_MPI)
   add_executable(gasgrain_mpi_bench mpi_step.cpp)
   target_link_libraries(gasgrain_mpi_bench PRIVATE gasgrain_driver fmt::fmt benchmark::benchmark gasgrain_warnings)
 endif()
+
+# Siconos's LCP solvers against the engine's on the stored states (bench/README.md), where Debian's
+# libsiconos-numerics-dev is installed: a comparison, not a dependency of any scene. Found by hand:
+# the package's CMake config needs the rest of Siconos and sets C++11.
+find_path(SICONOS_NUMERICS_INCLUDE_DIR LinearComplementarityProblem.h PATH_SUFFIXES siconos/numerics)
+find_library(SICONOS_NUMERICS_LIBRARY siconos_numerics)
+if(SICONOS_NUMERICS_INCLUDE_DIR AND SICONOS_NUMERICS_LIBRARY)
+  add_executable(gasgrain_siconos siconos_lcp.cpp)
+  target_include_directories(gasgrain_siconos SYSTEM PRIVATE ${SICONOS_NUMERICS_INCLUDE_DIR} ${SICONOS_NUMERICS_INCLUDE_DIR}/..)
+  target_link_libraries(gasgrain_siconos PRIVATE gasgrain_driver fmt::fmt benchmark::benchmark ${SICONOS_NUMERICS_LIBRARY} gasgrain_warnings)
+endif()
+message(STATUS "gasgrain: Siconos LCP comparison (gasgrain_siconos): ${SICONOS_NUMERICS_LIBRARY}")

@@ -23,7 +23,7 @@ OBS = ["breakthrough_s", "growth_bulk_max_per_s", "growth_interface_max_per_s", 
        "mean_vy_min_mm_s", "mean_k_cm_at_0.1_s", "mean_k_cm_at_0.2_s"]
 
 
-def write_setting(out, name, means, std, wall_s, n=8):
+def write_setting(out, name, means, std, cpu_s, n=8):
     d = os.path.join(out, name)
     members = [f"m{k:02d}" for k in range(1, n + 1)]
     e = {"kind": "gasgrain-ensemble", "members": members, "n_members": n}
@@ -32,7 +32,8 @@ def write_setting(out, name, means, std, wall_s, n=8):
     for m in members:
         os.makedirs(os.path.join(d, m))
         with open(os.path.join(d, m, "run_summary.json"), "w") as f:
-            json.dump({"wall_s": wall_s, "steps": 1000, "sweeps_mean": 50.0}, f)
+            # wall time in the opposite order: the cheapest is chosen by CPU time
+            json.dump({"wall_s": 1000.0 - cpu_s, "cpu_s": cpu_s, "steps": 1000, "sweeps_mean": 50.0}, f)
     with open(os.path.join(d, "ensemble.json"), "w") as f:
         json.dump(e, f)
 

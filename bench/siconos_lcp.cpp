@@ -1,0 +1,312 @@
+// gasgrain_siconos [--states pile-100,pile-200,pile-400] [--solvers lemke,pivot,pgs,psor,cpg,newton-fb]
+//                  [--tolerances 1e-4,1e-6,1e-8] [--errors 0.1,0.01,1e-4] [--repeat 3] [--max-rows 6000]
+//                  [--json FILE]
+// Siconos's LCP solvers against this engine's on the same problems: the LCP of the next step of
+// each stored hard state (`gasgrain state make NAME`), 0 <= p _|_ W p + q >= 0 with W = J M^-1 J^T
+// and q = J v_free + b, taken from one engine step of the state solved to rounding by the Newton
+// solver (its impulses and velocities are the reference). Every solver starts from p = 0 (the
+// engine's runs warm-start; here the problem is the same for all). Per solver and tolerance: the
+// wall time (median of --repeat; one run when it takes > 2 s), the iterations, the contact error of docs/MODEL.md §6.4 in units
+// of g h, and the largest grain-velocity error against the reference in g h. Siconos's tolerance
+// is on its own error (lcp_compute_error, relative to |q|); the engine's Gauss-Seidel runs stop on
+// the contact error (--errors, in g h) and Newton ends at rounding: compare points at the same
+// contact error, not at the same nominal tolerance. Siconos's LCP drivers take a dense W, so the
+// states are limited to --max-rows rows (W is 8 n^2 bytes). One thread: Siconos's solvers are
+// serial, and so is the engine's sequential Gauss-Seidel.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fmt/format.h>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "bench/bench_common.hpp"
+#include "engine/world.hpp"
+#include "io/checkpoint.hpp"
+#include "io/scene_file.hpp"
+#include "solvers/contact/contact_error.hpp"
+#include "solvers/contact/gauss_seidel.hpp"
+#include "solvers/contact/newton.hpp"
+#include "tools/driver/hard_states.hpp"
+
+extern "C" {
+#include <LCP_Solvers.h>
+#include <LinearComplementarityProblem.h>
+#include <NonSmoothDrivers.h>
+#include <NumericsMatrix.h>
+#include <SolverOptions.h>
+#include <lcp_cst.h>
+}
+
+namespace {
+
+using namespace gg;
+
+std::vector<std::string> split(const std::string &s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string x; std::getline(in, x, ',');)
+    if (!x.empty()) out.push_back(x);
+  return out;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : (v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]));
+}
+
+// The rows' Jacobian acting on the grains: u_k = (v_j - v_i).n_k (a wall partner does not move).
+double rowVelocity(const ContactRow &r, const std::vector<Vec2> &v) {
+  const Vec2 vj = r.j >= 0 ? v[r.j] : Vec2{0, 0};
+  return (vj.x - v[r.i].x) * r.nx + (vj.y - v[r.i].y) * r.ny;
+}
+
+// v += M^-1 J^T p (impulse p_k pushes i along -n, j along +n).
+void applyImpulses(const std::vector<ContactRow> &rows, const double *p, const std::vector<double> &inv_m,
+                   std::vector<Vec2> &v) {
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const ContactRow &r = rows[k];
+    v[r.i].x -= p[k] * inv_m[r.i] * r.nx;
+    v[r.i].y -= p[k] * inv_m[r.i] * r.ny;
+    if (r.j >= 0) {
+      v[r.j].x += p[k] * inv_m[r.j] * r.nx;
+      v[r.j].y += p[k] * inv_m[r.j] * r.ny;
+    }
+  }
+}
+
+struct Problem {
+  std::string state;
+  std::vector<ContactRow> rows;  // the step's rows, impulses the reference's
+  std::vector<Vec2> v_free, v_ref;
+  std::vector<double> inv_m;
+  std::vector<double> W;  // dense, column-major (symmetric)
+  std::vector<double> q;
+  double gh = 0;  // g h (m/s)
+};
+
+Problem makeProblem(const HardState &hs) {
+  const StoredHardState st = storedHardState(hs, hardStatesDir());
+  if (!st.stored) throw std::runtime_error(fmt::format("state {} is not stored: `gasgrain state make {}`", hs.name, hs.name));
+  Checkpoint c = readCheckpoint(st.file);
+  const Scene scene = parseScene(c.scene_toml, "stored state " + hs.name,
+                                 {"contacts.solver=newton", "contacts.tolerance=1e-14", "contacts.adaptive_relaxation=false",
+                                  "contacts.active_set=false"});
+  World w = makeWorld(scene, Grains{});
+  restoreState(w, c);
+  step(w);
+  if (!w.profile.contacts_converged) throw std::runtime_error(hs.name + ": the reference Newton solve did not converge");
+  Problem pb;
+  pb.state = hs.name;
+  pb.rows = w.contacts.rows;
+  pb.v_ref = w.grains.v;
+  pb.inv_m = w.grains.inv_mass;
+  pb.gh = gravityStepVelocity(w.scene);
+  const std::size_t n = pb.rows.size();
+  std::vector<double> p(n);
+  for (std::size_t k = 0; k < n; ++k) p[k] = -pb.rows[k].p;
+  pb.v_free = pb.v_ref;
+  applyImpulses(pb.rows, p.data(), pb.inv_m, pb.v_free);  // v_free = v_ref - M^-1 J^T p_ref
+  pb.q.resize(n);
+  for (std::size_t k = 0; k < n; ++k) pb.q[k] = rowVelocity(pb.rows[k], pb.v_free) + pb.rows[k].bias;
+  // W_kl = sum over the grains g shared by rows k and l of s_kg s_lg (n_k . n_l) / m_g
+  std::vector<std::vector<std::pair<uint32_t, double>>> of_grain(pb.v_ref.size());  // (row, sign)
+  for (std::size_t k = 0; k < n; ++k) {
+    of_grain[pb.rows[k].i].push_back({static_cast<uint32_t>(k), -1.0});
+    if (pb.rows[k].j >= 0) of_grain[pb.rows[k].j].push_back({static_cast<uint32_t>(k), 1.0});
+  }
+  pb.W.assign(n * n, 0.0);
+  for (std::size_t g = 0; g < of_grain.size(); ++g)
+    for (auto [k, sk] : of_grain[g])
+      for (auto [l, sl] : of_grain[g]) {
+        const ContactRow &a = pb.rows[k], &b = pb.rows[l];
+        pb.W[static_cast<std::size_t>(l) * n + k] += sk * sl * (a.nx * b.nx + a.ny * b.ny) * pb.inv_m[g];
+      }
+  return pb;
+}
+
+struct Point {
+  std::string solver;
+  double tolerance = 0;  // Siconos: its own; engine GS: contact error in g h; Newton: rounding
+  double ms = 0;
+  int iterations = 0;
+  int info = 0;  // 0: converged by the solver's own rule
+  double error_gh = 0, velocity_error_gh = 0;
+};
+
+// The contact error and velocity error of impulses p.
+void measure(const Problem &pb, const std::vector<double> &p, Point &pt) {
+  std::vector<ContactRow> rows = pb.rows;
+  for (std::size_t k = 0; k < rows.size(); ++k) rows[k].p = p[k];
+  std::vector<Vec2> v = pb.v_free;
+  applyImpulses(rows, p.data(), pb.inv_m, v);
+  pt.error_gh = contactError(rows, v).max_abs / pb.gh;
+  double dv = 0;
+  for (std::size_t g = 0; g < v.size(); ++g)
+    dv = std::max(dv, std::hypot(v[g].x - pb.v_ref[g].x, v[g].y - pb.v_ref[g].y));
+  pt.velocity_error_gh = dv / pb.gh;
+}
+
+struct SiconosSolver {
+  const char *name;
+  int id;
+  int max_iter;
+};
+// Iteration caps: a dense PGS sweep costs n^2, so the iterative ones are capped at 5 000 sweeps
+// (pile-400: ~25 M multiply-adds a sweep); a capped run is reported as not converged.
+constexpr SiconosSolver kSiconos[] = {
+    {"siconos-lemke", SICONOS_LCP_LEMKE, 100000},      {"siconos-pivot", SICONOS_LCP_PIVOT, 100000},
+    {"siconos-pgs", SICONOS_LCP_PGS, 5000},            {"siconos-psor", SICONOS_LCP_PSOR, 5000},
+    {"siconos-cpg", SICONOS_LCP_CPG, 5000},            {"siconos-newton-min", SICONOS_LCP_NEWTONMIN, 200},
+    {"siconos-newton-fb", SICONOS_LCP_NEWTON_FB_FBLSA, 200},
+};
+
+template <class F>
+double timeMs(int repeat, F &&f) {
+  std::vector<double> ms;
+  for (int r = 0; r < repeat; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    if (ms.back() > 2000.0) break;  // seconds-long runs: one is enough against the others' orders of magnitude
+  }
+  return median(ms);
+}
+
+std::vector<Point> runSiconos(const Problem &pb, const SiconosSolver &s, double tol, int repeat) {
+  const int n = static_cast<int>(pb.rows.size());
+  NumericsMatrix *M = NM_create(NM_DENSE, n, n);
+  std::copy(pb.W.begin(), pb.W.end(), M->matrix0);
+  LinearComplementarityProblem lcp{n, M, const_cast<double *>(pb.q.data())};
+  std::vector<double> z(n), w(n);
+  Point pt;
+  pt.solver = s.name;
+  pt.tolerance = tol;
+  pt.ms = timeMs(repeat, [&] {
+    std::fill(z.begin(), z.end(), 0.0);
+    std::fill(w.begin(), w.end(), 0.0);
+    SolverOptions *o = solver_options_create(s.id);
+    o->dparam[SICONOS_DPARAM_TOL] = tol;
+    o->iparam[SICONOS_IPARAM_MAX_ITER] = s.max_iter;
+    pt.info = linearComplementarity_driver(&lcp, z.data(), w.data(), o);
+    pt.iterations = o->iparam[SICONOS_IPARAM_ITER_DONE];
+    solver_options_delete(o);
+  });
+  NM_free(M);
+  measure(pb, z, pt);
+  return {pt};
+}
+
+template <class Solver>
+Point runEngine(const Problem &pb, const char *name, double error_gh, int repeat) {
+  Point pt;
+  pt.solver = name;
+  pt.tolerance = error_gh;
+  std::vector<double> p(pb.rows.size());
+  pt.ms = timeMs(repeat, [&] {
+    std::vector<ContactRow> rows = pb.rows;
+    for (ContactRow &r : rows) r.p = 0.0;
+    std::vector<Vec2> v = pb.v_free;
+    ContactSolveParams prm;
+    prm.max_sweeps = 1000000;
+    prm.tolerance = error_gh > 0 ? 1e-300 : 1e-14;  // GS: the error rule alone; Newton: rounding
+    prm.error_tolerance = error_gh > 0 ? error_gh * pb.gh : 0.0;
+    Solver s;
+    const ContactSolveStats st = s.solve(rows, DetectionOrder{}, v, pb.inv_m, prm);
+    pt.iterations = st.sweeps;
+    pt.info = st.converged ? 0 : 1;
+    for (std::size_t k = 0; k < rows.size(); ++k) p[k] = rows[k].p;
+  });
+  measure(pb, p, pt);
+  return pt;
+}
+
+}  // namespace
+
+int main(int argc, char **argv) {
+  std::string states = "pile-100,pile-200,pile-400", tolerances = "1e-4,1e-6,1e-8", errors = "0.1,0.01,1e-4";
+  std::string json_path;
+  // newton-min is left out by default: on pile-100 its iterates overflow (W is singular)
+  std::string solvers = "lemke,pivot,pgs,psor,cpg,newton-fb";
+  int repeat = 3;
+  std::size_t max_rows = 6000;
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    auto value = [&]() -> std::string {
+      if (a + 1 >= argc) throw std::invalid_argument(arg + " needs a value");
+      return argv[++a];
+    };
+    if (arg == "--states") states = value();
+    else if (arg == "--tolerances") tolerances = value();
+    else if (arg == "--errors") errors = value();
+    else if (arg == "--solvers") solvers = value();
+    else if (arg == "--repeat") repeat = std::max(1, std::stoi(value()));
+    else if (arg == "--max-rows") max_rows = std::stoul(value());
+    else if (arg == "--json") json_path = value();
+    else if (arg == "--help" || arg == "-h") {
+      std::cout << "usage: gasgrain_siconos [--states LIST] [--solvers lemke,pivot,pgs,psor,cpg,newton-min,newton-fb] "
+                   "[--tolerances LIST] [--errors LIST (g h)] [--repeat N] "
+                   "[--max-rows N] [--json FILE]\n(see the comment at the top of bench/siconos_lcp.cpp and "
+                   "bench/README.md)\n";
+      return 0;
+    } else {
+      std::cerr << "gasgrain_siconos: unknown option " << arg << " (--help)\n";
+      return 2;
+    }
+  }
+  gg::bench::Workers workers(1);
+  std::ostringstream js;
+  js << "{\"kind\": \"gasgrain-siconos-lcp\", \"repeat\": " << repeat << ", \"points\": [";
+  bool first = true;
+  for (const std::string &name : split(states)) {
+    const HardState *hs = findHardState(name);
+    if (!hs) {
+      std::cerr << "gasgrain_siconos: unknown state " << name << " (gasgrain state list)\n";
+      return 2;
+    }
+    std::cerr << fmt::format("gasgrain_siconos: {}: one step to rounding (the reference)\n", name);
+    const Problem pb = makeProblem(*hs);
+    if (pb.rows.size() > max_rows) {
+      std::cerr << fmt::format("gasgrain_siconos: {}: {} rows > --max-rows {} (a dense W of {:.1f} GB); skipped\n", name,
+                               pb.rows.size(), max_rows, 8e-9 * pb.rows.size() * pb.rows.size());
+      continue;
+    }
+    std::cout << fmt::format("\n{}: {} rows, {} grains, g h = {:.3g} m/s; every solver from p = 0\n\n", name,
+                             pb.rows.size(), pb.v_ref.size(), pb.gh);
+    std::cout << "| solver | tolerance | ms | iterations | converged | contact error (g h) | velocity error (g h) |\n"
+                 "|---|---|---|---|---|---|---|\n";
+    std::vector<Point> pts;
+    std::cerr << fmt::format("gasgrain_siconos: {}: the engine's solvers\n", name);
+    pts.push_back(runEngine<NewtonSolver>(pb, "newton", 0.0, repeat));
+    for (const std::string &e : split(errors)) pts.push_back(runEngine<SequentialGS>(pb, "sequential", std::stod(e), repeat));
+    const std::vector<std::string> wanted = split(solvers);
+    for (const SiconosSolver &s : kSiconos)
+      for (const std::string &t : split(tolerances)) {
+        if (std::find(wanted.begin(), wanted.end(), std::string(s.name).substr(8)) == wanted.end()) break;
+        std::cerr << fmt::format("gasgrain_siconos: {}: {} to {}\n", name, s.name, t);
+        auto r = runSiconos(pb, s, std::stod(t), repeat);
+        pts.insert(pts.end(), r.begin(), r.end());
+        const Point &p = r.back();
+        std::cerr << fmt::format("gasgrain_siconos:   {:.1f} ms, {} iterations, info {}, error {:.3g} g h\n", p.ms,
+                                 p.iterations, p.info, p.error_gh);
+        if (s.id == SICONOS_LCP_LEMKE || s.id == SICONOS_LCP_PIVOT) break;  // direct: one tolerance is enough
+      }
+    for (const Point &p : pts) {
+      std::cout << fmt::format("| {} | {:g} | {:.2f} | {} | {} | {:.3g} | {:.3g} |\n", p.solver, p.tolerance, p.ms,
+                               p.iterations, p.info == 0 ? "yes" : fmt::format("no ({})", p.info), p.error_gh,
+                               p.velocity_error_gh);
+      js << (first ? "" : ",") << fmt::format(
+                "\n {{\"state\": \"{}\", \"rows\": {}, \"solver\": \"{}\", \"tolerance\": {:g}, \"ms\": {:.4f}, "
+                "\"iterations\": {}, \"info\": {}, \"contact_error_gh\": {:.6g}, \"velocity_error_gh\": {:.6g}}}",
+                name, pb.rows.size(), p.solver, p.tolerance, p.ms, p.iterations, p.info, p.error_gh, p.velocity_error_gh);
+      first = false;
+    }
+    std::cout << std::flush;
+  }
+  js << "\n]}\n";
+  if (!json_path.empty()) std::ofstream(json_path) << js.str();
+  return 0;
+}
