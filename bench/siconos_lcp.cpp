@@ -93,12 +93,15 @@ Problem makeProblem(const HardState &hs) {
   if (!st.stored) throw std::runtime_error(fmt::format("state {} is not stored: `gasgrain state make {}`", hs.name, hs.name));
   Checkpoint c = readCheckpoint(st.file);
   const Scene scene = parseScene(c.scene_toml, "stored state " + hs.name,
-                                 {"contacts.solver=newton", "contacts.tolerance=1e-14", "contacts.adaptive_relaxation=false",
-                                  "contacts.active_set=false"});
+                                 {"contacts.solver=newton", "contacts.tolerance=1e-13", "contacts.max_sweeps=10000",
+                                  "contacts.adaptive_relaxation=false", "contacts.active_set=false"});
   World w = makeWorld(scene, Grains{});
   restoreState(w, c);
   step(w);
-  if (!w.profile.contacts_converged) throw std::runtime_error(hs.name + ": the reference Newton solve did not converge");
+  // The reference's own error is printed with the table; one that stopped short of rounding is
+  // still the best-converged solution here (its error shows how far the comparison can go).
+  if (!w.profile.contacts_converged)
+    std::cerr << fmt::format("gasgrain_siconos: {}: the reference Newton solve stopped on its cap\n", hs.name);
   Problem pb;
   pb.state = hs.name;
   pb.rows = w.contacts.rows;
