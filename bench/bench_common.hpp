@@ -32,6 +32,12 @@
 
 namespace gg::bench {
 
+// The median of v (0 when empty): the middle value, or the mean of the two middle ones.
+inline double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : (v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]));
+}
+
 // Environment variable as a string, `fallback` when unset or empty.
 inline std::string envOr(const char *name, const std::string &fallback) {
   const char *v = std::getenv(name);

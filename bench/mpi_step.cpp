@@ -35,11 +35,6 @@ double peakRssMb() {
   return kb / 1024.0;
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : (v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]));
-}
-
 }  // namespace
 
 int main(int argc, char **argv) {
@@ -85,7 +80,7 @@ int main(int argc, char **argv) {
         sweeps += w.profile.sweeps;
       }
       std::cout << fmt::format("one process, {} solver: median {:.2f} ms per step, {:.1f} sweeps per step\n",
-                               contactSolverInfo(scene.contacts.solver).name, median(ms), double(sweeps) / steps);
+                               contactSolverInfo(scene.contacts.solver).name, gg::bench::median(ms), double(sweeps) / steps);
     }
     DistributedWorld dw = distributeWorld(restored(), comm);
     std::vector<double> ms, wait;
@@ -106,15 +101,16 @@ int main(int argc, char **argv) {
       double owned, ghosts, border, interior, wait_ms, bytes_per_sweep, msgs_per_step, rss_mb;
     };
     const Line mine{double(dw.n_owned), double(dw.stats.ghosts), double(dw.stats.border_rows), double(dw.stats.interior_rows),
-                    median(wait), double(dw.comm.bytesSent() - bytes0) / std::max(1, sweeps),
+                    gg::bench::median(wait), double(dw.comm.bytesSent() - bytes0) / std::max(1, sweeps),
                     double(dw.comm.messagesSent() - msgs0) / steps, peakRssMb()};
     const auto lines = comm.gather<Line>(std::span<const Line>(&mine, 1));
     if (root) {
       std::cout << fmt::format("distributed, {} ranks: median {:.2f} ms per step, {:.1f} sweeps per step\n", comm.size(),
-                               median(ms), double(sweeps) / steps);
+                               gg::bench::median(ms), double(sweeps) / steps);
       std::string stages;
       for (int k = 0; k < static_cast<int>(Stage::Count); ++k)
-        if (median(stage_ms[k]) > 0) stages += fmt::format(" {} {:.2f}", stageName(static_cast<Stage>(k)), median(stage_ms[k]));
+        if (const double m = gg::bench::median(stage_ms[k]); m > 0)
+          stages += fmt::format(" {} {:.2f}", stageName(static_cast<Stage>(k)), m);
       std::cout << "  rank 0's stages (median ms):" << stages << "\n";
       for (std::size_t r = 0; r < lines.size(); ++r)
         std::cout << fmt::format("  rank {}: {:.0f} grains, {:.0f} ghosts, {:.0f} border + {:.0f} interior rows; median "

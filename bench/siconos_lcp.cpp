@@ -53,28 +53,12 @@ std::vector<std::string> split(const std::string &s) {
   return out;
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : (v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]));
-}
-
-// The rows' Jacobian acting on the grains: u_k = (v_j - v_i).n_k (a wall partner does not move).
-double rowVelocity(const ContactRow &r, const std::vector<Vec2> &v) {
-  const Vec2 vj = r.j >= 0 ? v[r.j] : Vec2{0, 0};
-  return (vj.x - v[r.i].x) * r.nx + (vj.y - v[r.i].y) * r.ny;
-}
-
-// v += M^-1 J^T p (impulse p_k pushes i along -n, j along +n).
-void applyImpulses(const std::vector<ContactRow> &rows, const double *p, const std::vector<double> &inv_m,
+// v += M^-1 J^T p, the rows' impulses set to p (gauss_seidel.hpp's per-row update, in row order).
+void applyImpulses(std::vector<ContactRow> &rows, const std::vector<double> &p, const std::vector<double> &inv_m,
                    std::vector<Vec2> &v) {
   for (std::size_t k = 0; k < rows.size(); ++k) {
-    const ContactRow &r = rows[k];
-    v[r.i].x -= p[k] * inv_m[r.i] * r.nx;
-    v[r.i].y -= p[k] * inv_m[r.i] * r.ny;
-    if (r.j >= 0) {
-      v[r.j].x += p[k] * inv_m[r.j] * r.nx;
-      v[r.j].y += p[k] * inv_m[r.j] * r.ny;
-    }
+    rows[k].p = p[k];
+    applyImpulse(rows[k], v.data(), inv_m.data());
   }
 }
 
@@ -109,12 +93,13 @@ Problem makeProblem(const HardState &hs) {
   pb.inv_m = w.grains.inv_mass;
   pb.gh = gravityStepVelocity(w.scene);
   const std::size_t n = pb.rows.size();
-  std::vector<double> p(n);
-  for (std::size_t k = 0; k < n; ++k) p[k] = -pb.rows[k].p;
+  std::vector<double> minus_p(n);
+  for (std::size_t k = 0; k < n; ++k) minus_p[k] = -pb.rows[k].p;
   pb.v_free = pb.v_ref;
-  applyImpulses(pb.rows, p.data(), pb.inv_m, pb.v_free);  // v_free = v_ref - M^-1 J^T p_ref
+  std::vector<ContactRow> negated = pb.rows;
+  applyImpulses(negated, minus_p, pb.inv_m, pb.v_free);  // v_free = v_ref - M^-1 J^T p_ref
   pb.q.resize(n);
-  for (std::size_t k = 0; k < n; ++k) pb.q[k] = rowVelocity(pb.rows[k], pb.v_free) + pb.rows[k].bias;
+  for (std::size_t k = 0; k < n; ++k) pb.q[k] = normalVelocity(pb.rows[k], pb.v_free.data()) + pb.rows[k].bias;
   // W_kl = sum over the grains g shared by rows k and l of s_kg s_lg (n_k . n_l) / m_g
   std::vector<std::vector<std::pair<uint32_t, double>>> of_grain(pb.v_ref.size());  // (row, sign)
   for (std::size_t k = 0; k < n; ++k) {
@@ -143,9 +128,8 @@ struct Point {
 // The contact error and velocity error of impulses p.
 void measure(const Problem &pb, const std::vector<double> &p, Point &pt) {
   std::vector<ContactRow> rows = pb.rows;
-  for (std::size_t k = 0; k < rows.size(); ++k) rows[k].p = p[k];
   std::vector<Vec2> v = pb.v_free;
-  applyImpulses(rows, p.data(), pb.inv_m, v);
+  applyImpulses(rows, p, pb.inv_m, v);
   pt.error_gh = contactError(rows, v).max_abs / pb.gh;
   double dv = 0;
   for (std::size_t g = 0; g < v.size(); ++g)
@@ -176,10 +160,10 @@ double timeMs(int repeat, F &&f) {
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     if (ms.back() > 2000.0) break;  // seconds-long runs: one is enough against the others' orders of magnitude
   }
-  return median(ms);
+  return bench::median(ms);
 }
 
-std::vector<Point> runSiconos(const Problem &pb, const SiconosSolver &s, double tol, int repeat) {
+Point runSiconos(const Problem &pb, const SiconosSolver &s, double tol, int repeat) {
   const int n = static_cast<int>(pb.rows.size());
   NumericsMatrix *M = NM_create(NM_DENSE, n, n);
   std::copy(pb.W.begin(), pb.W.end(), M->matrix0);
@@ -200,7 +184,7 @@ std::vector<Point> runSiconos(const Problem &pb, const SiconosSolver &s, double 
   });
   NM_free(M);
   measure(pb, z, pt);
-  return {pt};
+  return pt;
 }
 
 template <class Solver>
@@ -290,9 +274,7 @@ int main(int argc, char **argv) {
       for (const std::string &t : split(tolerances)) {
         if (std::find(wanted.begin(), wanted.end(), std::string(s.name).substr(8)) == wanted.end()) break;
         std::cerr << fmt::format("gasgrain_siconos: {}: {} to {}\n", name, s.name, t);
-        auto r = runSiconos(pb, s, std::stod(t), repeat);
-        pts.insert(pts.end(), r.begin(), r.end());
-        const Point &p = r.back();
+        const Point &p = pts.emplace_back(runSiconos(pb, s, std::stod(t), repeat));
         std::cerr << fmt::format("gasgrain_siconos:   {:.1f} ms, {} iterations, info {}, error {:.3g} g h\n", p.ms,
                                  p.iterations, p.info, p.error_gh);
         if (s.id == SICONOS_LCP_LEMKE || s.id == SICONOS_LCP_PIVOT) break;  // direct: one tolerance is enough
