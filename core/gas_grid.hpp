@@ -10,12 +10,19 @@
 namespace gg {
 
 // Cell-centred grid: node (i, j) at ((i + 1/2) l, (j + 1/2) l); fields row-major, index j * nx + i.
-// l = width / nx exactly; ny = round(height / l), so the grid covers ny l, which differs from the cell
-// height by less than l / 2 when height / l is not an integer (its top face is then the top wall).
+// l = width / nx exactly; ny = round(height / l). When height / l is not an integer the nodes keep
+// their square spacing and the top row's control volume ends at the cell's top wall: its height is
+// height - (ny - 1) l, in [l/2, 3l/2), so the wall face is the cell's edge and a uniform packing up
+// to the lid gives the top row the solid fraction of the rows below it.
 struct GasGrid {
   int nx = 0, ny = 0;
   double l = 0;                  // lattice constant (m)
-  double width = 0, height = 0;  // the cell (m), not the grid's own extent ny l
+  double width = 0, height = 0;  // the cell (m)
+
+  // Height of row j's control volume (m).
+  double rowHeight(int j) const { return j < ny - 1 ? l : height - (ny - 1) * l; }
+  // Area of a node's control volume in row j (m^2).
+  double cellArea(int j) const { return l * rowHeight(j); }
 };
 
 // The grid of nx nodes across a cell (nx >= 1; ny may come out 0 for a cell flatter than l / 2).

@@ -248,7 +248,9 @@ TEST(AnalysisGrid, BinnedSolidFractionConservesArea) {
   area += pi * 70e-6 * 70e-6;
   const auto rho = ga::binSolidFraction(gr, g);
   double sum = 0;
-  for (double v : rho.v) sum += v * g.l * g.l;
+  // Each node times its control area: l^2, the top row's l h_top (17 mm / 0.35 mm: 0.2 mm high).
+  for (int j = 0; j < g.ny; ++j)
+    for (int i = 0; i < g.nx; ++i) sum += rho.at(j, i) * g.cellArea(j);
   EXPECT_NEAR(sum, area, 1e-12 * area);
 }
 

@@ -178,14 +178,15 @@ TEST(GasBdf2, GasMassConservedWithClosedWalls) {
     std::mt19937_64 prng(5);
     std::uniform_real_distribution<double> pu(-1.0, 1.0);
     for (double &p : gas.pressureMutable()) p = 200.0 * pu(prng);
-    const double l2 = gas.grid().l * gas.grid().l;
+    const GasGrid &grid = gas.grid();  // phi p times each node's control area (the top row's l h_top)
+    auto area = [&](std::size_t c) { return grid.cellArea(static_cast<int>(c / static_cast<std::size_t>(grid.nx))); };
     const auto deviation = [&] {
       double dev = 0;
-      for (std::size_t c = 0; c < gas.pressure().size(); ++c) dev += gas.phi()[c] * gas.pressure()[c] * l2;
+      for (std::size_t c = 0; c < gas.pressure().size(); ++c) dev += gas.phi()[c] * gas.pressure()[c] * area(c);
       return dev;
     };
     double abs0 = 0;
-    for (std::size_t c = 0; c < gas.pressure().size(); ++c) abs0 += gas.phi()[c] * std::abs(gas.pressure()[c]) * l2;
+    for (std::size_t c = 0; c < gas.pressure().size(); ++c) abs0 += gas.phi()[c] * std::abs(gas.pressure()[c]) * area(c);
     const double m0 = gas.gasMass(), dev0 = deviation();
     const std::vector<double> start(gas.pressure().begin(), gas.pressure().end());
     for (int n = 0; n < 50; ++n) ASSERT_TRUE(gas.solvePressure(1e-5).ok) << gas.lastSolveStatus().message;

@@ -188,14 +188,15 @@ TEST(GasPressure, GasMassConservedWithFrozenGrains) {
     randomPressure(gas, 5, 200.0);
     const double m0 = gas.gasMass();
     double dev0 = 0, abs0 = 0;
-    const double l2 = gas.grid().l * gas.grid().l;
+    const GasGrid &grid = gas.grid();  // phi p times each node's control area (the top row's l h_top)
+    auto area = [&](std::size_t c) { return grid.cellArea(static_cast<int>(c / static_cast<std::size_t>(grid.nx))); };
     for (std::size_t c = 0; c < gas.pressure().size(); ++c) {
-      dev0 += gas.phi()[c] * gas.pressure()[c] * l2;
-      abs0 += gas.phi()[c] * std::abs(gas.pressure()[c]) * l2;
+      dev0 += gas.phi()[c] * gas.pressure()[c] * area(c);
+      abs0 += gas.phi()[c] * std::abs(gas.pressure()[c]) * area(c);
     }
     for (int n = 0; n < 50; ++n) ASSERT_TRUE(gas.solvePressure(1e-5).ok) << gas.lastSolveStatus().message;
     double dev = 0;
-    for (std::size_t c = 0; c < gas.pressure().size(); ++c) dev += gas.phi()[c] * gas.pressure()[c] * l2;
+    for (std::size_t c = 0; c < gas.pressure().size(); ++c) dev += gas.phi()[c] * gas.pressure()[c] * area(c);
     const double drift = std::abs(gas.gasMass() - m0) / m0;
     const double dev_drift = std::abs(dev - dev0) / abs0;
     std::printf("  %-9s gas mass drift %.3e, deviation-part drift %.3e (of sum phi|p| dA)\n",
@@ -402,21 +403,25 @@ double stepResidual(const GasPhase &gas, const GasSettings &s, const std::vector
           const double un = f == 0 || f == 3 ? 0.5 * (uyc + gas.uy()[nb]) : 0.5 * (uxc + gas.ux()[nb]);
           div += (f == 0 || f == 1 ? -un : un) * l;
         } else {
-          flux1 += open[f] ? 2 * K(c) * (0 - p1[c]) : 0.0;
-          flux0 += open[f] ? 2 * K(c) * (0 - pn[c]) : 0.0;
-          ghost1[f] = open[f] ? -p1[c] : p1[c];
-          ghost0[f] = open[f] ? -pn[c] : pn[c];
+          // The node's distance to the wall face: l/2, at the top wall h_top - l/2 (the top row ends
+          // at the wall); p = 0 on an open face, the ghost one l beyond the node on that line.
+          const double d = f == 3 ? g.rowHeight(ny - 1) - 0.5 * l : 0.5 * l;
+          flux1 += open[f] ? K(c) * l / d * (0 - p1[c]) : 0.0;
+          flux0 += open[f] ? K(c) * l / d * (0 - pn[c]) : 0.0;
+          ghost1[f] = open[f] ? (1 - l / d) * p1[c] : p1[c];
+          ghost0[f] = open[f] ? (1 - l / d) * pn[c] : pn[c];
         }
       }
       double adv;
+      const double area = g.cellArea(j);  // l^2, the top row's l h_top
       if (implicit_upwind) {
         const double gx = uxc > 0 ? (p1[c] - ghost1[1]) / l : (ghost1[2] - p1[c]) / l;
         const double gy = uyc > 0 ? (p1[c] - ghost1[0]) / l : (ghost1[3] - p1[c]) / l;
-        adv = l * l * phic * (uxc * gx + uyc * gy);
+        adv = area * phic * (uxc * gx + uyc * gy);
       } else {
-        adv = l * l * phic * (uxc * (ghost0[2] - ghost0[1]) + uyc * (ghost0[3] - ghost0[0])) / (2 * l);
+        adv = area * phic * (uxc * (ghost0[2] - ghost0[1]) + uyc * (ghost0[3] - ghost0[0])) / (2 * l);
       }
-      const double cap = phic * l * l / h;
+      const double cap = phic * area / h;
       const double r = cap * (p1[c] - pn[c]) - th * flux1 - (1 - th) * flux0 + adv + (s.p0 + pn[c]) * div;
       worst = std::max(worst, std::abs(r));
       scale = std::max(scale, std::abs(cap * p1[c]) + std::abs((s.p0 + pn[c]) * div));
@@ -431,7 +436,8 @@ TEST(GasPressure, SolutionsSatisfyTheDiscreteEquation) {
   // terms up to 1e5 Pa x l); CG at tolerance 1e-13 reaches ~1e-10 in this max-norm (after ~500
   // iterations its recursively updated residual drifts from the true one). 1e-9 separates that from
   // any wrong coefficient (a wrong sign or factor gives >1e-4).
-  const CellBox box{0.014, 0.017};
+  // 16.9 mm / 0.35 mm = 48.29: 48 rows, the top one 0.45 mm high, its node 0.275 mm below the open lid.
+  const CellBox box{0.014, 0.0169};
   const Grains g = gapPacking(box, 4e-3, 41, 0.05);
   for (PressureSolverKind kind : kAllSolvers) {
     for (bool other_scheme : {false, true}) {

@@ -26,11 +26,16 @@ double totalArea(const Grains &g) {
   return a;
 }
 
+// sum_k rho2_k times the node's control area (l^2; the top row's l h_top).
 double smoothedArea(const GasPhase &gas) {
+  const GasGrid &g = gas.grid();
   double a = 0;
-  for (double r2 : gas.rho2()) a += r2;
-  const double l = gas.grid().l;
-  return a * l * l;
+  for (int j = 0; j < g.ny; ++j) {
+    double row = 0;
+    for (int i = 0; i < g.nx; ++i) row += gas.rho2()[static_cast<std::size_t>(j) * g.nx + i];
+    a += row * g.cellArea(j);
+  }
+  return a;
 }
 
 // Random grains anywhere in the cell (overlaps allowed: smoothing does not care).
@@ -74,6 +79,34 @@ TEST(GasSmoothing, ConservesAreaWithWallsAndCorners) {
     // Round-off: ~3000 terms of relative error 1e-16 each summed twice (nodes, grains) -> a few 1e-14
     // at worst; a missing fold-back loses O(0.1-1) of each wall grain's area, i.e. ~1e-4 relative here.
     EXPECT_NEAR(s / a - 1.0, 0.0, 1e-12) << "H = " << H;
+  }
+}
+
+TEST(GasSmoothing, TopRowSeesTheSolidFractionOfAUniformPackingWhenTheGridDoesNotFitTheCell) {
+  // 17 mm / 0.35 mm = 48.57 -> 49 rows, the top one 0.2 mm high; 16.9 mm -> 48 rows, the top one
+  // 0.45 mm. Grain centres on a lattice of pitch 25 um (l / 14) filling the cell to the lid: every
+  // row, the top one included, must show the same solid fraction. Dividing the top row by l^2 instead
+  // of its control area gives 0.57x (17 mm) and 1.29x (16.9 mm); the midpoint rule of the lattice on
+  // the bilinear weights errs by ~(pitch / l)^2 ~ 0.5 %, so 2 % separates the two.
+  const double pitch = 25e-6, r = 10e-6;
+  for (double H : {0.017, 0.0169}) {
+    const CellBox box{0.014, H};
+    Grains g;
+    const int na = static_cast<int>(std::lround(box.width / pitch)), nb = static_cast<int>(std::lround(H / pitch));
+    for (int b = 0; b < nb; ++b)
+      for (int a = 0; a < na; ++a) g.add({(a + 0.5) * pitch, (b + 0.5) * pitch}, r);
+    GasPhase gas(gasSettings(40), box, g);
+    const GasGrid &gr = gas.grid();
+    auto rowMean = [&](int j) {
+      double s = 0;
+      for (int i = 0; i < gr.nx; ++i) s += gas.rho2()[static_cast<std::size_t>(j) * gr.nx + i];
+      return s / gr.nx;
+    };
+    const double expected = std::numbers::pi * r * r / (pitch * pitch);
+    EXPECT_NEAR(rowMean(gr.ny / 2) / expected, 1.0, 0.02) << "H = " << H;
+    EXPECT_NEAR(rowMean(gr.ny - 1) / expected, 1.0, 0.02) << "H = " << H << ", top row " << gr.rowHeight(gr.ny - 1) << " m";
+    // 380 000 grains: the sums' round-off grows to ~N eps_mach ~ 1e-11 relative at worst.
+    EXPECT_NEAR(smoothedArea(gas) / totalArea(g), 1.0, 1e-10);
   }
 }
 

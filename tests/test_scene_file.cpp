@@ -272,6 +272,12 @@ TEST(SceneValidate, EveryRangeErrorNamesFieldValueAndAllowedRange) {
       EXPECT_FALSE(e.origin.empty());
     }
   }
+  // flip-small's 17 mm over l = 0.35 mm: the top row is 0.2 mm high, its node 25 um below the lid,
+  // too close for an open top wall; 16.9 mm (48 rows, the node 0.275 mm below) is accepted.
+  const SceneError top = errorOf([&] { loadScene("flip-small", {"gas.open_top=true"}); });
+  EXPECT_EQ(top.field, "gas.open_top");
+  EXPECT_CONTAINS(top.allowed, "less than l/4");
+  EXPECT_NO_THROW(loadScene("flip-small", {"gas.open_top=true", "cell.height=0.0169"}));
   // A range error in a file points at its line.
   const SceneError f = parseError("name = \"x\"\n\n[gas]\ntheta = 0.5\n");
   EXPECT_EQ(f.field, "gas.theta");

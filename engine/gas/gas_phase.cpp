@@ -1,9 +1,10 @@
 // The gas phase [docs/MODEL.md §2-§5, §7]: grid, smoothing, the implicit pressure step, the pressure force.
 //
 // Grid: nodes_across nodes over the width W, l = W / nodes_across, ny = round(H / l) rows. When H / l
-// is not an integer the grid keeps l (square cells) and covers ny l instead of H (paper: 68 mm /
-// 0.35 mm = 194.29 -> 194 rows, 67.9 mm); the top wall is taken on the grid's top face, and grains
-// in the last 0.1 mm fold onto the top row like any grain next to a wall.
+// is not an integer the nodes keep the spacing l and the top row's control volume ends at the top
+// wall, l x (H - (ny - 1) l) (paper: 68 mm / 0.35 mm = 194.29 -> 194 rows, the top one 0.45 mm high;
+// flip-small: 17 mm -> 49 rows, the top one 0.2 mm): its fields divide by that area, its capacity
+// and advection terms use it, so the no-flux face is where the wall is (core/gas_grid.hpp).
 //
 // Parallel invariants (results are bit-identical for any number of TBB workers):
 //  - smooth: grains are counting-sorted (stable) by the row band of their lower-left CIC node, in
@@ -218,13 +219,17 @@ struct GasPhase::Impl {
 
   // rho2 -> rho -> rho_eff, phi, kappa; velocity field.
   void finaliseFields() {
-    const double lo = rho_lo, hi = rho_hi, il2 = inv_l2;
+    const double lo = rho_lo, hi = rho_hi;
+    // 1 / the node's control area: l^2, the top row's l (H - (ny - 1) l).
+    const std::size_t top = static_cast<std::size_t>(g.ny - 1) * static_cast<std::size_t>(g.nx);
+    const double il2_inner = inv_l2, il2_top = 1.0 / g.cellArea(g.ny - 1);
     const double k0 = d * d / 180.0;
     const bool mass_avg = s.velocity_average == VelocityAverage::Mass;
     const bool cut_cap = s.cutoff_in_capacity;
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [&](const tbb::blocked_range<std::size_t> &r) {
       for (std::size_t k = r.begin(); k != r.end(); ++k) {
         const NodeAcc &a = acc[k];
+        const double il2 = k < top ? il2_inner : il2_top;
         const double r2 = a.a * il2;
         const double rho = (2.0 / 3.0) * r2;
         const double re = std::clamp(rho, lo, hi);
@@ -333,6 +338,8 @@ struct GasPhase::Impl {
     const double inv2l = 0.5 * inv_l;
     const bool oL = s.open_left, oR = s.open_right, oB = s.open_bottom, oT = s.open_top;
     const double *pp = p.data();
+    // Open top wall: p = 0 on the face at the node's distance h_top - l/2 (pressure_system.cpp).
+    const double ghost_top = 1.0 - g.l / (g.rowHeight(ny - 1) - 0.5 * g.l);
     // (grad p)_k / rho_eff,k by central differences; ghost = p_c (closed wall) or -p_c (open wall).
     tbb::parallel_for(tbb::blocked_range<int>(0, ny), [&](const tbb::blocked_range<int> &rows) {
       for (int j = rows.begin(); j != rows.end(); ++j)
@@ -342,7 +349,7 @@ struct GasPhase::Impl {
           const double pW = i > 0 ? pp[c - 1] : (oL ? -pc : pc);
           const double pE = i < nx - 1 ? pp[c + 1] : (oR ? -pc : pc);
           const double pS = j > 0 ? pp[c - nx] : (oB ? -pc : pc);
-          const double pN = j < ny - 1 ? pp[c + nx] : (oT ? -pc : pc);
+          const double pN = j < ny - 1 ? pp[c + nx] : (oT ? ghost_top * pc : pc);
           const double ir = 1.0 / rho_eff[c];
           gx[c] = (pE - pW) * inv2l * ir;
           gy[c] = (pN - pS) * inv2l * ir;
@@ -416,9 +423,17 @@ double GasPhase::pBottom() const { return impl_->rowMean(0); }
 double GasPhase::pTop() const { return impl_->rowMean(impl_->g.ny - 1); }
 double GasPhase::gasMass() const {
   const Impl &m = *impl_;
-  double sum = 0;
-  for (std::size_t k = 0; k < m.n; ++k) sum += m.phi[k] * (m.s.p0 + m.p[static_cast<Eigen::Index>(k)]);
-  return sum * m.g.l * m.g.l;
+  // Row by row, each times its control area (the top row's is smaller or larger than l^2).
+  double total = 0;
+  for (int j = 0; j < m.g.ny; ++j) {
+    double sum = 0;
+    for (int i = 0; i < m.g.nx; ++i) {
+      const std::size_t k = static_cast<std::size_t>(j) * m.g.nx + i;
+      sum += m.phi[k] * (m.s.p0 + m.p[static_cast<Eigen::Index>(k)]);
+    }
+    total += sum * m.g.cellArea(j);
+  }
+  return total;
 }
 
 GasRestartState GasPhase::restartState() const {

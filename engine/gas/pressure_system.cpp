@@ -59,7 +59,11 @@ PressureSystemBuilder::PressureSystemBuilder(const GasGrid &grid, std::array<boo
 
 void PressureSystemBuilder::assemble(const PressureAssemblyInput &in, Eigen::VectorXd &b) {
   const int nx = g_.nx, ny = g_.ny;
-  const double l = g_.l, l2 = l * l, inv2l = 0.5 / l;
+  const double l = g_.l, inv2l = 0.5 / l;
+  // The top row's height (its control volume ends at the wall), its node's distance to the top wall
+  // and the ghost factor of an open top wall: p = 0 on the face, linear through the node, read one
+  // l above it (-1 when the node sits l/2 below the face, as at every other wall).
+  const double h_top = g_.rowHeight(ny - 1), d_top = h_top - 0.5 * l, ghost_top = 1.0 - l / d_top;
   const double theta = in.theta, expl = 1.0 - theta, inv_h = 1.0 / in.h;
   const bool nonsym = in.system == PressureSystem::NonSymmetric;
   const bool openL = open_[0], openR = open_[1], openB = open_[2], openT = open_[3];
@@ -104,11 +108,14 @@ void PressureSystemBuilder::assemble(const PressureAssemblyInput &in, Eigen::Vec
         // q (p^n, or p* with BDF2) at the neighbours, or the ghost value: q_c (closed wall), -q_c (open).
         const double pE = hasE ? q[c + 1] : (openR ? -qc : qc);
         const double pW = hasW ? q[c - 1] : (openL ? -qc : qc);
-        const double pN = hasN ? q[c + nx] : (openT ? -qc : qc);
+        const double pN = hasN ? q[c + nx] : (openT ? ghost_top * qc : qc);
         const double pS = hasS ? q[c - nx] : (openB ? -qc : qc);
-        // Open walls: 2 K_c (0 - p_c) over the half cell.
-        const double kWall = 2.0 * Kc * ((!hasE && openR) + (!hasW && openL) + (!hasN && openT) + (!hasS && openB));
-        const double m = phc * l2 * inv_h;
+        // Open walls: K_c (0 - p_c) over the node's distance to the face, l/2 (l / d_top at the top).
+        const double kWall = 2.0 * Kc * ((!hasE && openR) + (!hasW && openL) + (!hasS && openB)) +
+                             (!hasN && openT ? Kc * l / d_top : 0.0);
+        // The node's control area l hr and that of its north neighbour's row.
+        const double hr = j < ny - 1 ? l : h_top, hrN = j + 1 < ny - 1 ? l : h_top, area = l * hr;
+        const double m = phc * area * inv_h;
         double diag = (bdf2 ? 1.5 * m : m) + theta * (kE + kW + kN + kS + kWall);
         double rhs = bdf2 ? m * (2.0 * pc - 0.5 * pm[c]) : m * pc;
         if (expl != 0.0)  // the theta scheme only: q = p^n here
@@ -123,20 +130,20 @@ void PressureSystemBuilder::assemble(const PressureAssemblyInput &in, Eigen::Vec
         double oS = -theta * kS, oW = -theta * kW, oE = -theta * kE, oN = -theta * kN;
         if (!nonsym) {
           // Explicit advection phi u . grad p^n, central differences.
-          rhs -= l2 * phc * (ux[c] * (pE - pW) + uy[c] * (pN - pS)) * inv2l;
+          rhs -= area * phc * (ux[c] * (pE - pW) + uy[c] * (pN - pS)) * inv2l;
         } else {
           // Implicit upwind: a (p_c - p_up) for a > 0, a (p_down - p_c) for a < 0, a = l phi u; at a
           // wall the ghost gives 0 (closed) or 2 a p_c (open).
-          const double ax = l * phc * ux[c], ay = l * phc * uy[c];
+          const double ax = hr * phc * ux[c], ay = hr * phc * uy[c];
           if (ax > 0) diag += hasW ? ax : (openL ? 2.0 * ax : 0.0);
           if (ax < 0) diag -= hasE ? ax : (openR ? 2.0 * ax : 0.0);
           if (ay > 0) diag += hasS ? ay : (openB ? 2.0 * ay : 0.0);
-          if (ay < 0) diag -= hasN ? ay : (openT ? 2.0 * ay : 0.0);
+          if (ay < 0) diag -= hasN ? ay : (openT ? (1.0 - ghost_top) * ay : 0.0);
           // Neighbours' upwind terms that involve p_c (column c).
           if (hasS) oS += std::min(l * phi[c - nx] * uy[c - nx], 0.0);   // S's downstream neighbour is c
-          if (hasW) oW += std::min(l * phi[c - 1] * ux[c - 1], 0.0);
-          if (hasE) oE -= std::max(l * phi[c + 1] * ux[c + 1], 0.0);      // E's upstream neighbour is c
-          if (hasN) oN -= std::max(l * phi[c + nx] * uy[c + nx], 0.0);
+          if (hasW) oW += std::min(hr * phi[c - 1] * ux[c - 1], 0.0);
+          if (hasE) oE -= std::max(hr * phi[c + 1] * ux[c + 1], 0.0);     // E's upstream neighbour is c
+          if (hasN) oN -= std::max(hrN * phi[c + nx] * uy[c + nx], 0.0);
         }
         double *col = val + outer[c];
         if (hasS) *col++ = oS;

@@ -1,13 +1,15 @@
 #pragma once
 // Finite-volume assembly of the pressure step [docs/MODEL.md §5] for p = P - P0 on the cell-centred grid,
-// each equation multiplied by the cell area l^2:
+// each equation multiplied by the node's control area, l^2 (written below), l h_top in the top row
+// (core/gas_grid.hpp: that row ends at the top wall):
 //
 //   (phi_c l^2/h)(p_c^{n+1} - p_c^n) = sum_f K_f [theta (p_nb - p_c)^{n+1} + (1-theta)(p_nb - p_c)^n]
 //                                      - l^2 phi_c u_c . (grad p)_c - P_c^n l^2 (div u)_c
 //
 //  - K = P kappa(rho_eff)/mu at the nodes (P = P0 + p^n, or P0 when linearised), K_f the harmonic
 //    mean of the two nodes of a face; closed walls carry no flux (Neumann); an open wall (Dirichlet,
-//    p = 0 on the face, ghost value -p_c) contributes 2 K_c (0 - p_c) over the half cell.
+//    p = 0 on the face, ghost value -p_c) contributes 2 K_c (0 - p_c) over the half cell; an open top
+//    wall K_c l / d (0 - p_c) over the top node's distance d = h_top - l/2 to it, ghost (1 - l/d) p_c.
 //  - l^2 (div u)_c = l sum_f u_f . n_f with u_f the mean of the two nodes' u and u . n = 0 on every
 //    wall, so sum_c l^2 (div u)_c = 0 exactly.
 //  - Advection: Symmetric system: explicit, central differences of p^n (ghost = p_c at a closed wall,

@@ -46,6 +46,11 @@ Field2D binSolidFraction(const GrainsData &grains, const Grid &g) {
     rho.at(st.j0 + 1, st.i0) += a * (1 - st.fx) * st.fy;
     rho.at(st.j0 + 1, st.i0 + 1) += a * st.fx * st.fy;
   }
+  // The top row's control volume ends at the top wall (core/gas_grid.hpp): l^2 / (l h_top).
+  if (g.ny > 0 && g.height > 0) {
+    const double top = g.l / g.rowHeight(g.ny - 1);
+    for (int i = 0; i < g.nx; ++i) rho.at(g.ny - 1, i) *= top;
+  }
   return rho;
 }
 
