@@ -47,6 +47,9 @@ struct GrainSettings {
   double density = 1050.0;        // material density rho_g (kg/m^3); polystyrene 1050, glass 2500
   uint64_t seed = 1;              // RNG seed for diameters and raining positions (-)
   double overlap_tolerance = 1e-3;  // largest input overlap allowed, as a fraction of the mean d (-)
+  // Before t = 0, move the grains by the least displacement that leaves no overlap larger than this
+  // fraction of d_max (engine/overlap_removal.hpp); 0 = keep the initial grains' overlaps (-, × d_max).
+  double overlap_removal = 0.0;
   // Lattice: square-ish lattice with this spacing as a multiple of d_max, filled bottom-up (-).
   double lattice_spacing = 1.05;
   // Packing file (source = packing) and its placement.

@@ -114,6 +114,8 @@ void validateGrainSettings(const Scene &s) {
   if (g.seed > static_cast<uint64_t>(INT64_MAX))
     refuse("grains.seed", std::to_string(g.seed), fmt::format("must be an integer in [0, {}] (-), a TOML integer", INT64_MAX));
   inRange("grains.overlap_tolerance", g.overlap_tolerance, 0, 0.5, false, false, "-, a fraction of the mean diameter");
+  inRange("grains.overlap_removal", g.overlap_removal, 0, 1e-3, false, false,
+          "-, a fraction of d_max; 0 = keep the initial overlaps");
   finite("grains.lattice_spacing", g.lattice_spacing, "-");
   if (!(g.lattice_spacing >= 1))
     refuse("grains.lattice_spacing", num(g.lattice_spacing), "must be >= 1 (-, a multiple of d_max; below 1 lattice grains overlap)");

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "core/hash.hpp"
+#include "engine/overlap_removal.hpp"
 #include "engine/setup.hpp"
 #include "solvers/contact/contact_error.hpp"
 
@@ -23,6 +24,10 @@ World makeWorld(const Scene &scene, Grains grains) {
   validateGrains(grains, scene, scene.grains.source == GrainSource::List ? "grains.list" : "grain");
   w.grains = std::move(grains);
   diameterStats(w.grains, scene, w.d_max, w.d_mean);
+  // Before the gas smooths them: the grid fields start from the moved positions.
+  if (scene.grains.overlap_removal > 0 && scene.contacts.enabled)
+    w.overlap_removal = removeOverlaps(w.grains, scene.cell, scene.walls.enabled, w.d_max,
+                                       scene.grains.overlap_removal * w.d_max);
   w.contacts.solver = makeContactSolver(scene.contacts.solver);
   if (scene.gas.enabled) w.gas = std::make_unique<GasPhase>(scene.gas, scene.cell, w.grains);
   w.pipeline = composeStep(scene);

@@ -14,6 +14,7 @@
 #include "core/solve_status.hpp"
 #include "engine/contacts.hpp"
 #include "engine/gas/gas_phase.hpp"
+#include "engine/overlap_removal.hpp"
 #include "engine/relaxation_control.hpp"
 #include "solvers/contact/contact_solver.hpp"
 
@@ -89,6 +90,7 @@ struct World {
   std::vector<StageEntry> pipeline; // composed at load from the enabled effects
   StepProfile profile;              // of the last step
   double d_max = 0.0, d_mean = 0.0; // largest and mean diameter of the scene (m)
+  OverlapRemovalStats overlap_removal;  // what grains.overlap_removal did at load (passes = 0: off)
 };
 
 // Composes the pipeline from the scene's enabled effects and validates the grains.

@@ -392,6 +392,7 @@ const std::vector<Field> &fields() {
       field("grains", "density", &S::grains, &GrainSettings::density, "kg/m^3"),
       field("grains", "seed", &S::grains, &GrainSettings::seed),
       field("grains", "overlap_tolerance", &S::grains, &GrainSettings::overlap_tolerance),
+      field("grains", "overlap_removal", &S::grains, &GrainSettings::overlap_removal, "d"),
       field("grains", "lattice_spacing", &S::grains, &GrainSettings::lattice_spacing),
       field("grains", "packing_file", &S::grains, &GrainSettings::packing_file),
       field("grains", "transform", &S::grains, &GrainSettings::transform),

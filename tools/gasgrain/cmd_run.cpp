@@ -227,6 +227,11 @@ int runCommandIn(const RunArgs &a) {
                                w.scene.name, w.grains.size(), w.gas ? "gas on" : "dry", stageList(w), w.scene.time.end,
                                w.scene.time.h, driver.plan().end_step - w.step, workers, a.out)
                 << std::flush;
+    if (const OverlapRemovalStats &o = w.overlap_removal; !a.quiet && w.scene.grains.overlap_removal > 0)
+      std::cerr << fmt::format("gasgrain: initial overlaps removed{}: largest {:.3g} m -> {:.3g} m ({} passes over {} "
+                               "rows), grains moved by at most {:.3g} m\n",
+                               o.converged ? "" : " (NOT to grains.overlap_removal)", o.overlap_before,
+                               o.overlap_after, o.passes, o.rows, o.max_displacement);
     return runDriver(driver, a.out);
   } catch (const std::exception &e) {
     std::cerr << "\ngasgrain run: error: " << e.what() << "\n";
