@@ -42,19 +42,46 @@ int main(int argc, char **argv) {
   using Clock = std::chrono::steady_clock;
   MpiSession session;
   const RankComm comm;
-  if (argc < 2) {
-    if (comm.rank() == 0) std::cerr << "usage: gasgrain_mpi_bench CHECKPOINT [--steps N] [--threads W]\n";
+  const char *usage =
+      "usage: [mpirun -np R] gasgrain_mpi_bench CHECKPOINT [--steps N] [--threads W] [--gas-solver NAME]\n"
+      "  CHECKPOINT        a stored state: BM_Step's (gasgrain_bench stores it as\n"
+      "                    ~/.cache/gasgrain/packings/bench-state-SIZE-*.ckpt) or a run's checkpoint.bin\n"
+      "  --steps N         steps timed from the same state per configuration [10]\n"
+      "  --threads W       TBB workers per rank [1]\n"
+      "  --gas-solver NAME another pressure solver (gas.solver), started afresh from the state's p\n"
+      "Prints the median wall time per step (ms), sweeps per step, the exchanges' time and bytes per\n"
+      "sweep per rank, peak memory per rank (MB); alone (one rank) also the one-process step.\n";
+  auto refuse = [&](const std::string &why) {
+    if (comm.rank() == 0) std::cerr << "gasgrain_mpi_bench: error: " << why << "\n" << usage;
     return 2;
+  };
+  if (argc >= 2 && (std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h")) {
+    if (comm.rank() == 0) std::cout << usage;
+    return 0;
   }
+  if (argc < 2) return refuse("no CHECKPOINT given");
   int steps = 10, threads = 1;
   std::string gas_solver;
-  for (int k = 2; k + 1 < argc; k += 2) {
+  for (int k = 2; k < argc; k += 2) {
     const std::string a = argv[k];
-    if (a == "--steps") steps = std::stoi(argv[k + 1]);
-    else if (a == "--threads") threads = std::stoi(argv[k + 1]);
-    else if (a == "--gas-solver") gas_solver = argv[k + 1];
+    if (k + 1 >= argc) return refuse(a + " needs a value");
+    const std::string v = argv[k + 1];
+    try {
+      if (a == "--steps") steps = std::stoi(v);
+      else if (a == "--threads") threads = std::stoi(v);
+      else if (a == "--gas-solver") gas_solver = v;
+      else return refuse("unknown option " + a);
+    } catch (const std::exception &) {
+      return refuse(a + " " + v + ": not an integer");
+    }
+    if ((a == "--steps" || a == "--threads") && (steps < 1 || threads < 1)) return refuse(a + " " + v + ": must be >= 1");
   }
-  Checkpoint c = readCheckpoint(argv[1]);
+  Checkpoint c;
+  try {
+    c = readCheckpoint(argv[1]);
+  } catch (const std::exception &e) {
+    return refuse(e.what());
+  }
   const Scene stored = parseScene(c.scene_toml, argv[1]);
   const Scene scene = gas_solver.empty() ? stored : parseScene(c.scene_toml, argv[1], {"gas.solver=" + gas_solver});
   bench::restartPressureSolverIfChanged(c, scene.gas.solver, stored.gas.solver);
