@@ -1,6 +1,6 @@
 // gasgrain_siconos [--states pile-100,pile-200,pile-400] [--solvers lemke,pivot,pgs,psor,cpg,newton-fb]
 //                  [--tolerances 1e-4,1e-6,1e-8] [--errors 0.1,0.01,1e-4] [--repeat 3] [--max-rows 6000]
-//                  [--json FILE]
+//                  [--json FILE] [--fclib DIR]
 // Siconos's LCP solvers against this engine's on the same problems: the LCP of the next step of
 // each stored hard state (`gasgrain state make NAME`), 0 <= p _|_ W p + q >= 0 with W = J M^-1 J^T
 // and q = J v_free + b, taken from one engine step of the state solved to rounding by the Newton
@@ -13,10 +13,19 @@
 // contact error, not at the same nominal tolerance. Siconos's LCP drivers take a dense W, so the
 // states are limited to --max-rows rows (W is 8 n^2 bytes). One thread: Siconos's solvers are
 // serial, and so is the engine's sequential Gauss-Seidel.
+// --fclib DIR (a build with libfclib-dev) also writes each state's problem as an fclib file,
+// DIR/STATE.hdf5, for any solver that reads the Friction Contact Library's format: the local 2-D
+// problem (spacedim 2, one normal and one tangential component per contact, mu = 0, so the cone is
+// the half-line r_T = 0, r_N >= 0 and the problem is this LCP), W = H^T M^-1 H sparse, q = H^T v_free + b,
+// and the reference solution (r, u); the file is read back and the solution's natural-map error on the
+// read problem printed (fclib's own merit function has no 2-D case). Sparse, so written at any size (not limited by --max-rows).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fmt/format.h>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -32,6 +41,12 @@
 #include "solvers/contact/newton.hpp"
 #include "tools/driver/hard_states.hpp"
 
+#ifdef GASGRAIN_HAVE_FCLIB
+#include <Eigen/SparseCore>
+extern "C" {
+#include <fclib.h>
+}
+#endif
 extern "C" {
 #include <LCP_Solvers.h>
 #include <LinearComplementarityProblem.h>
@@ -211,11 +226,99 @@ Point runEngine(const Problem &pb, const char *name, double error_gh, int repeat
   return pt;
 }
 
+#ifdef GASGRAIN_HAVE_FCLIB
+// The problem as an fclib local 2-D problem with mu = 0 (see the top of this file); returns the
+// natural-map error of the reference solution read back from the file, m/s (< 0: the write or the
+// read failed).
+double writeFclib(const Problem &pb, const std::string &path) {
+  const std::size_t nc = pb.rows.size(), m = 2 * nc;
+  // Per grain its rows and signs; per row the normal and the tangent t = (-n_y, n_x).
+  std::vector<std::vector<std::pair<uint32_t, double>>> of_grain(pb.v_ref.size());
+  for (std::size_t k = 0; k < nc; ++k) {
+    of_grain[pb.rows[k].i].push_back({static_cast<uint32_t>(k), -1.0});
+    if (pb.rows[k].j >= 0) of_grain[pb.rows[k].j].push_back({static_cast<uint32_t>(k), 1.0});
+  }
+  auto dir = [&](uint32_t k, int a) -> Vec2 {
+    const ContactRow &r = pb.rows[k];
+    return a == 0 ? Vec2{r.nx, r.ny} : Vec2{-static_cast<double>(r.ny), r.nx};
+  };
+  std::vector<Eigen::Triplet<double, int>> t;
+  for (std::size_t g = 0; g < of_grain.size(); ++g)
+    for (const auto &[k, sk] : of_grain[g])
+      for (const auto &[l, sl] : of_grain[g])
+        for (int a = 0; a < 2; ++a)
+          for (int b = 0; b < 2; ++b)
+            t.emplace_back(static_cast<int>(2 * k + a), static_cast<int>(2 * l + b),
+                           sk * sl * dot(dir(k, a), dir(l, b)) * pb.inv_m[g]);
+  Eigen::SparseMatrix<double, Eigen::ColMajor, int> W(static_cast<int>(m), static_cast<int>(m));
+  W.setFromTriplets(t.begin(), t.end());
+  W.makeCompressed();
+  std::vector<double> q(m), mu(nc, 0.0), r(m, 0.0), u(m, 0.0);
+  for (std::size_t k = 0; k < nc; ++k) {
+    const ContactRow &row = pb.rows[k];
+    const Vec2 vi = pb.v_free[row.i], vj = row.j >= 0 ? pb.v_free[row.j] : Vec2{0.0, 0.0};
+    q[2 * k] = pb.q[k];
+    q[2 * k + 1] = dot(dir(static_cast<uint32_t>(k), 1), vj - vi);
+    r[2 * k] = row.p;
+  }
+  for (int c = 0; c < W.outerSize(); ++c)
+    for (Eigen::SparseMatrix<double, Eigen::ColMajor, int>::InnerIterator it(W, c); it; ++it)
+      u[static_cast<std::size_t>(it.row())] += it.value() * r[static_cast<std::size_t>(c)];
+  for (std::size_t a = 0; a < m; ++a) u[a] += q[a];
+  std::string title = "gasgrain " + pb.state, description =
+      "next step of gasgrain's stored state " + pb.state + " (frictionless discs, Newton restitution, velocity "
+      "level): mu = 0, so the local 2-D problem is the LCP 0 <= r_N _|_ u_N >= 0 with r_T = 0; velocities in m/s, "
+      "impulses in N s",
+      math = "W = H^T M^-1 H positive semi-definite, singular where the packing is hyperstatic (the impulses are not "
+             "unique, the velocities are)";
+  fclib_info info{title.data(), description.data(), math.data()};
+  fclib_matrix fw{};
+  fw.nzmax = static_cast<int>(W.nonZeros());
+  fw.m = fw.n = static_cast<int>(m);
+  fw.p = W.outerIndexPtr();
+  fw.i = W.innerIndexPtr();
+  fw.x = W.valuePtr();
+  fw.nz = -1;  // compressed columns
+  fclib_local prob{};
+  prob.W = &fw;
+  prob.mu = mu.data();
+  prob.q = q.data();
+  prob.spacedim = 2;
+  prob.info = &info;
+  std::remove(path.c_str());  // fclib appends to an existing file
+  if (!fclib_write_local(&prob, path.c_str())) return -1;
+  fclib_solution sol{};
+  sol.u = u.data();
+  sol.r = r.data();
+  if (!fclib_write_solution(&sol, path.c_str())) return -1;
+  // Read back and check what was written (fclib's own merit function has no 2-D case): the natural-map
+  // error max_k |min(u_N, W_NN r_N)| of the read solution on the read problem, in m/s, and r_T = 0.
+  fclib_local *back = fclib_read_local(path.c_str());
+  fclib_solution *sback = fclib_read_solution(path.c_str());
+  if (!back || !sback || !back->W || back->W->nz != -1 || back->W->n != static_cast<int>(m)) return -1;
+  std::vector<double> ub(back->q, back->q + m), diag(m, 0.0);
+  const fclib_matrix &bw = *back->W;
+  for (int c = 0; c < bw.n; ++c)
+    for (int k = bw.p[c]; k < bw.p[c + 1]; ++k) {
+      ub[static_cast<std::size_t>(bw.i[k])] += bw.x[k] * sback->r[c];
+      if (bw.i[k] == c) diag[static_cast<std::size_t>(c)] = bw.x[k];
+    }
+  double merit = 0;
+  for (std::size_t k = 0; k < nc; ++k) {
+    merit = std::max(merit, std::fabs(std::min(ub[2 * k], diag[2 * k] * sback->r[2 * k])));
+    merit = std::max(merit, std::fabs(sback->r[2 * k + 1]) * diag[2 * k + 1]);
+  }
+  fclib_delete_local(back);  // frees the struct too
+  fclib_delete_solutions(sback, 1);
+  return merit;
+}
+#endif
+
 }  // namespace
 
 int main(int argc, char **argv) {
   std::string states = "pile-100,pile-200,pile-400", tolerances = "1e-4,1e-6,1e-8", errors = "0.1,0.01,1e-4";
-  std::string json_path;
+  std::string json_path, fclib_dir;
   // newton-min is left out by default: on pile-100 its iterates overflow (W is singular)
   std::string solvers = "lemke,pivot,pgs,psor,cpg,newton-fb";
   int repeat = 3;
@@ -233,10 +336,11 @@ int main(int argc, char **argv) {
     else if (arg == "--repeat") repeat = std::max(1, std::stoi(value()));
     else if (arg == "--max-rows") max_rows = std::stoul(value());
     else if (arg == "--json") json_path = value();
+    else if (arg == "--fclib") fclib_dir = value();
     else if (arg == "--help" || arg == "-h") {
       std::cout << "usage: gasgrain_siconos [--states LIST] [--solvers lemke,pivot,pgs,psor,cpg,newton-min,newton-fb] "
                    "[--tolerances LIST] [--errors LIST (g h)] [--repeat N] "
-                   "[--max-rows N] [--json FILE]\n(see the comment at the top of bench/siconos_lcp.cpp and "
+                   "[--max-rows N] [--json FILE] [--fclib DIR]\n(see the comment at the top of bench/siconos_lcp.cpp and "
                    "bench/README.md)\n";
       return 0;
     } else {
@@ -256,6 +360,23 @@ int main(int argc, char **argv) {
     }
     std::cerr << fmt::format("gasgrain_siconos: {}: one step to rounding (the reference)\n", name);
     const Problem pb = makeProblem(*hs);
+    if (!fclib_dir.empty()) {
+#ifdef GASGRAIN_HAVE_FCLIB
+      std::filesystem::create_directories(fclib_dir);
+      const std::string path = fclib_dir + "/" + name + ".hdf5";
+      const double merit = writeFclib(pb, path);
+      if (merit < 0) {
+        std::cerr << fmt::format("gasgrain_siconos: {}: writing or reading back {} failed\n", name, path);
+        return 1;
+      }
+      std::cout << fmt::format("{}: fclib local problem ({} contacts, spacedim 2, mu = 0) in {}; the reference "
+                               "solution read back from it has the natural-map error {:.3g} g h\n",
+                               name, pb.rows.size(), path, merit / pb.gh);
+#else
+      std::cerr << "gasgrain_siconos: --fclib: this build has no fclib (apt-get install libfclib-dev, reconfigure)\n";
+      return 2;
+#endif
+    }
     if (pb.rows.size() > max_rows) {
       std::cerr << fmt::format("gasgrain_siconos: {}: {} rows > --max-rows {} (a dense W of {:.1f} GB); skipped\n", name,
                                pb.rows.size(), max_rows, 8e-9 * pb.rows.size() * pb.rows.size());
