@@ -90,14 +90,15 @@ TEST(OverlapRemoval, StoredPackingIsLeftWithoutOverlapsTheSameForAnyWorkerCount)
 }
 
 TEST(OverlapRemoval, SceneFieldRunsItBeforeTheGasSmooths) {
-  // grains.overlap_removal > 0: makeWorld removes the overlaps and records what it did; 0 leaves the
-  // grains as given.
-  Scene s = loadScene("flip-small", {"grains.overlap_removal=1e-6"});
+  // grains.overlap_removal > 0 (the flip scenes' 1e-6): makeWorld removes the overlaps and records
+  // what it did; 0 leaves the grains as given.
+  Scene s = loadScene("flip-small");
+  EXPECT_EQ(s.grains.overlap_removal, 1e-6);
   World w = makeWorld(s, initialGrains(s));
   EXPECT_GE(w.overlap_removal.passes, 1);
   EXPECT_TRUE(w.overlap_removal.converged);
   EXPECT_LE(w.overlap_removal.overlap_after, 1e-6 * w.d_max);
-  Scene off = loadScene("flip-small");
+  Scene off = loadScene("flip-small", {"grains.overlap_removal=0"});
   World w0 = makeWorld(off, initialGrains(off));
   EXPECT_EQ(w0.overlap_removal.passes, 0);
 }

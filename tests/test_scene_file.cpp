@@ -241,6 +241,7 @@ TEST(SceneValidate, EveryRangeErrorNamesFieldValueAndAllowedRange) {
       {{"cell.width=1e-4"}, "grains.d_max", "must fit"},
       {{"grains.lattice_spacing=0.9"}, "grains.lattice_spacing", ">= 1"},
       {{"grains.overlap_tolerance=-0.1"}, "grains.overlap_tolerance", "[0, 0.5]"},
+      {{"grains.overlap_removal=0.01"}, "grains.overlap_removal", "[0, 0.001]"},
       {{"grains.trim_depth=-1e-3"}, "grains.trim_depth", ">= 0 (m)"},
       {{"grains.perturbation=2e-3"}, "grains.perturbation", "[0, 0.001] (d, the grain's own diameter"},
       {{"grains.perturbation=-1e-9"}, "grains.perturbation", "[0, 0.001]"},
@@ -370,6 +371,7 @@ Scene everyFieldChanged() {
   g.density = 2500.5;
   g.seed = 9007199254740993ull;  // 2^53 + 1: not a double
   g.overlap_tolerance = 0.1 + 0.2;
+  g.overlap_removal = 3e-7;
   g.lattice_spacing = 1.25;
   g.packing_file = "@pack-small";
   g.transform = PackingTransform::FlipTrim;
@@ -461,6 +463,7 @@ TEST(SceneFile, RoundTripReproducesEveryField) {
   EXPECT_EQ(r.cell.width, v.cell.width);
   EXPECT_EQ(r.grains.seed, v.grains.seed);
   EXPECT_EQ(r.grains.overlap_tolerance, v.grains.overlap_tolerance);
+  EXPECT_EQ(r.grains.overlap_removal, v.grains.overlap_removal);
   EXPECT_EQ(r.grains.perturbation, 1e-9);
   EXPECT_EQ(r.grains.perturbation_seed, 9007199254740995ull);
   EXPECT_EQ(r.grains.transform, PackingTransform::FlipTrim);

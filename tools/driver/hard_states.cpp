@@ -41,6 +41,14 @@ std::vector<std::string> pileOverrides(int layers, const char *height) {
 // initialisation (the benchmarks register one per state).
 std::vector<std::string> cell156k() { return {"cell.width=0.056", "cell.height=0.068", "gas.nodes_across=160"}; }
 
+// The flip states are defined by steps of 1e-5 s from the packing as stored (its settling overlaps
+// kept), whatever the scenes' defaults, so that a state and the measurements made on it stay what
+// they were.
+std::vector<std::string> pinned(std::vector<std::string> a = {}) {
+  a.insert(a.begin(), {"time.h=1e-5", "grains.overlap_removal=0"});
+  return a;
+}
+
 std::vector<std::string> plus(std::vector<std::string> a, const std::vector<std::string> &b) {
   a.insert(a.end(), b.begin(), b.end());
   return a;
@@ -58,22 +66,22 @@ const std::vector<HardState> &hardStates() {
     t.push_back({"flow-160k",
                  "the flowing column: scene flip (pack-paper, 160 000 grains, 56 mm x 68 mm, gas on) 10 ms after the "
                  "flip",
-                 "flip", {}, HardStart::Scene, "", 1, 0, 1000,
+                 "flip", pinned(), HardStart::Scene, "", 1, 0, 1000,
                  "needs the pack-paper packing, made on first use (several minutes), then 1000 steps of 160 000 "
                  "grains (minutes)"});
     t.push_back({"flow-156k",
                  "BM_Step/156k's stand-in: pack-small tiled 4 x 4 (156 800 grains) flipped in the 56 mm x 68 mm cell, "
                  "gas on, 10 ms after the flip",
-                 "flip-small", cell156k(), HardStart::Tiled, "pack-small", 4, 0, 1000,
+                 "flip-small", pinned(cell156k()), HardStart::Tiled, "pack-small", 4, 0, 1000,
                  "1000 steps of 156 800 grains (minutes)"});
     t.push_back({"heap-small",
                  "the small heap after breakthrough: flip-small-long (9 800 grains, 14 mm x 17 mm, gas on) at t = 0.22 s",
-                 "flip-small-long", {}, HardStart::Scene, "", 1, 0, 22000,
+                 "flip-small-long", pinned(), HardStart::Scene, "", 1, 0, 22000,
                  "22 000 steps of 9 800 grains (~4 min on 2 cores)"});
     t.push_back({"heap-156k",
                  "a loaded heap: pack-small tiled 4 x 4 (156 800 grains, ~52 mm deep: ~430 layers) resting on the "
                  "floor of the 56 mm x 68 mm cell, gas on, 2 ms from rest",
-                 "flip-small", plus(cell156k(), {"grains.transform=none"}), HardStart::Tiled, "pack-small", 4, 0, 200,
+                 "flip-small", pinned(plus(cell156k(), {"grains.transform=none"})), HardStart::Tiled, "pack-small", 4, 0, 200,
                  "200 steps of 156 800 grains (~2.5 min on 2 cores)"});
     const std::pair<int, const char *> piles[] = {{100, "0.014"}, {200, "0.026"}, {400, "0.05"}};
     for (const auto &[layers, height] : piles)
