@@ -67,6 +67,10 @@ struct GrainSettings {
   // of the grain's own diameter d_i).
   double perturbation = 0.0;
   uint64_t perturbation_seed = 1;  // seed of the perturbation's draws (-)
+  // Ensembles over packings: with packing_file = "@NAME", > 0 makes the packing from scene NAME with
+  // grains.seed = packing_seed (another packing drawn from the same distribution, cached apart);
+  // 0 = NAME's own packing (-).
+  uint64_t packing_seed = 0;
   std::vector<GrainInit> list;    // source = list
 };
 

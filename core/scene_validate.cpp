@@ -130,6 +130,9 @@ void validateGrainSettings(const Scene &s) {
   if (g.perturbation_seed > static_cast<uint64_t>(INT64_MAX))
     refuse("grains.perturbation_seed", std::to_string(g.perturbation_seed),
            fmt::format("must be an integer in [0, {}] (-), a TOML integer", INT64_MAX));
+  if (g.packing_seed > static_cast<uint64_t>(INT64_MAX))
+    refuse("grains.packing_seed", std::to_string(g.packing_seed),
+           fmt::format("must be an integer in [0, {}] (-), a TOML integer; 0 = the packing scene's own seed", INT64_MAX));
   if (g.perturbation > 0 && g.source == GrainSource::Rain)
     refuse("grains.perturbation", num(g.perturbation),
            "must be 0 with source = \"rain\": a raining run has no grains at t = 0 to perturb (vary grains.seed instead)");

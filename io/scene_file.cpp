@@ -402,6 +402,7 @@ const std::vector<Field> &fields() {
       field("grains", "band_height", &S::grains, &GrainSettings::band_height, "m"),
       field("grains", "perturbation", &S::grains, &GrainSettings::perturbation, "d"),
       field("grains", "perturbation_seed", &S::grains, &GrainSettings::perturbation_seed),
+      field("grains", "packing_seed", &S::grains, &GrainSettings::packing_seed),
       field("grains", "list", &S::grains, &GrainSettings::list),
       field("rain", "batch", &S::rain, &RainSettings::batch),
       field("rain", "interval", &S::rain, &RainSettings::interval, "s"),

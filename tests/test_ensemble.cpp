@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <filesystem>
 #include <random>
@@ -13,6 +14,8 @@
 
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
+#include "io/scene_file.hpp"
+#include "tools/driver/initial_grains.hpp"
 #include "tests/test_support.hpp"
 
 namespace gg {
@@ -127,6 +130,48 @@ TEST(Perturbation, ZeroChangesNoBitOfARun) {
   EXPECT_NE(hashAfterSteps(on, 20), h);
 }
 
+// ---- ensembles over packings: grains.packing_seed ---------------------------------------------------
+
+TEST(PackingSeed, DrawsAnotherPackingOfTheSameSceneCachedApart) {
+  // hard-pack-small (600 grains, seconds) with grains.seed = 2 and 3: two packings of the same
+  // distribution that differ, each made once into its own cache file and read back the same; 0 is
+  // the scene's own packing. The cache is a temporary one.
+  TempDir tmp("packing_seed");
+  const std::string cache = (tmp.path / "cache").string();
+  const char *old = std::getenv("GASGRAIN_CACHE");
+  const std::string saved = old ? old : "";
+  ::setenv("GASGRAIN_CACHE", cache.c_str(), 1);
+  const std::string text =
+      "name = \"ps\"\n[cell]\nwidth = 0.0042\nheight = 0.0056\n[grains]\nsource = \"packing\"\n"
+      "packing_file = \"@hard-pack-small\"\nd_min = 126e-6\nd_max = 154e-6\n";
+  auto grains = [&](int seed) {
+    return initialGrains(parseScene(text + "packing_seed = " + std::to_string(seed) + "\n", "ps"), nullptr);
+  };
+  const Grains a = grains(2), b = grains(3), a2 = grains(2), own = grains(0);
+  EXPECT_TRUE(std::filesystem::exists(tmp.path / "cache" / "packings" / "hard-pack-small-seed2.h5"));
+  EXPECT_TRUE(std::filesystem::exists(tmp.path / "cache" / "packings" / "hard-pack-small-seed3.h5"));
+  EXPECT_TRUE(std::filesystem::exists(tmp.path / "cache" / "packings" / "hard-pack-small.h5"));
+  ASSERT_EQ(a.size(), 600u);
+  ASSERT_EQ(b.size(), 600u);
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a.x[i].x, a2.x[i].x);  // read back from its cache file bit for bit
+    moved += a.x[i].x != b.x[i].x || a.x[i].y != b.x[i].y;
+  }
+  EXPECT_GT(moved, 500u);  // another draw, not a perturbation of the same packing
+  bool same_as_own = true;
+  for (std::size_t i = 0; i < a.size(); ++i) same_as_own = same_as_own && a.x[i].x == own.x[i].x;
+  EXPECT_FALSE(same_as_own);
+  // A packing file is one packing: a seed there is refused, as for generated grains.
+  EXPECT_THROW(initialGrains(parseScene("name = \"p\"\n[grains]\nsource = \"packing\"\npacking_file = \"x.h5\"\n"
+                                        "packing_seed = 2\n", "p"), nullptr),
+               SceneError);
+  EXPECT_THROW(initialGrains(parseScene("name = \"p\"\n[grains]\nsource = \"lattice\"\ncount = 10\npacking_seed = 2\n", "p"),
+                            nullptr),
+               SceneError);
+  if (old) ::setenv("GASGRAIN_CACHE", saved.c_str(), 1); else ::unsetenv("GASGRAIN_CACHE");
+}
+
 // ---- the ensemble study's plan ---------------------------------------------------------------------
 
 TEST(EnsembleStudy, PlanHasNMembersWithDistinctSeeds) {
@@ -159,6 +204,19 @@ TEST(EnsembleStudy, PlanHasNMembersWithDistinctSeeds) {
 
 // Two members on a 200-grain lattice in place of the packing (no packing is made), 0.5 ms: the seeds
 // reach the runs, and --resume keeps the stored --members.
+TEST(EnsembleStudy, PackingPerturbationGivesEachMemberItsOwnPackingSeed) {
+  TempDir tmp("ensemble_packings");
+  testing_support::CliResult r =
+      gasgrain("study ensemble --small --members 3 --perturb packing --dry-run --out " + q(tmp.path / "e"), tmp);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  for (int k = 1; k <= 3; ++k) {
+    const std::string seed = "--set grains.packing_seed=" + std::to_string(k) + " ";
+    EXPECT_NE(r.out.find(seed), std::string::npos) << seed << "\n" << r.out;
+  }
+  EXPECT_EQ(r.out.find("grains.perturbation"), std::string::npos) << r.out;  // the positions are not moved
+  EXPECT_NE(gasgrain("study ensemble --small --perturb grains --dry-run --out " + q(tmp.path / "f"), tmp).rc, 0);
+}
+
 TEST(EnsembleStudy, TinyEnsembleRunsDistinctMembersAndResumesWithItsMemberCount) {
   TempDir tmp("ensemble_tiny");
   const fs::path dir = tmp.path / "e";

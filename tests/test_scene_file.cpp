@@ -372,6 +372,7 @@ Scene everyFieldChanged() {
   g.seed = 9007199254740993ull;  // 2^53 + 1: not a double
   g.overlap_tolerance = 0.1 + 0.2;
   g.overlap_removal = 3e-7;
+  g.packing_seed = 7;
   g.lattice_spacing = 1.25;
   g.packing_file = "@pack-small";
   g.transform = PackingTransform::FlipTrim;
@@ -464,6 +465,7 @@ TEST(SceneFile, RoundTripReproducesEveryField) {
   EXPECT_EQ(r.grains.seed, v.grains.seed);
   EXPECT_EQ(r.grains.overlap_tolerance, v.grains.overlap_tolerance);
   EXPECT_EQ(r.grains.overlap_removal, v.grains.overlap_removal);
+  EXPECT_EQ(r.grains.packing_seed, v.grains.packing_seed);
   EXPECT_EQ(r.grains.perturbation, 1e-9);
   EXPECT_EQ(r.grains.perturbation_seed, 9007199254740995ull);
   EXPECT_EQ(r.grains.transform, PackingTransform::FlipTrim);

@@ -81,10 +81,16 @@ Packing cachedPacking(const std::string &name, std::string_view scene_text, cons
   return std::move(made.packing);
 }
 
-Packing builtinPacking(const std::string &name, std::string_view field, const std::string &value, std::ostream *log) {
+Packing builtinPacking(const std::string &name, std::string_view field, const std::string &value, std::ostream *log,
+                       uint64_t seed) {
   const std::string_view text = builtinSceneText(name);
   if (text.empty()) throw SceneError(std::string(field), value, "'@name' must name a built-in scene (see gasgrain scenes)");
   try {
+    if (seed > 0) {  // the same scene with another seed: its resolved text keys the cache entry
+      Scene s = parseScene(text, name);
+      s.grains.seed = seed;
+      return cachedPacking(name, sceneToToml(s), packingCacheDir() / fmt::format("{}-seed{}.h5", name, seed), log);
+    }
     return cachedPacking(name, text, packingCacheDir() / (name + ".h5"), log);
   } catch (const PackingFileError &e) {
     throw SceneError(std::string(field), value, e.what());
@@ -92,13 +98,23 @@ Packing builtinPacking(const std::string &name, std::string_view field, const st
 }
 
 Grains initialGrains(const Scene &s, std::ostream *log) {
-  if (s.grains.source != GrainSource::Packing) return generateGrains(s);
+  if (s.grains.source != GrainSource::Packing) {
+    if (s.grains.packing_seed > 0)  // checked here, not in validateScene: a scene may carry it for later use
+      throw SceneError("grains.packing_seed", std::to_string(s.grains.packing_seed),
+                       "needs grains.source = \"packing\" with packing_file = \"@NAME\" (vary grains.seed for "
+                       "generated grains)");
+    return generateGrains(s);
+  }
   const std::string &file = s.grains.packing_file;
   if (file.empty()) throw SceneError("grains.packing_file", "\"\"", "source = packing needs a packing file (a path or @scene)");
   Packing p;
   if (file.front() == '@') {
-    p = builtinPacking(file.substr(1), "grains.packing_file", file, log);
+    p = builtinPacking(file.substr(1), "grains.packing_file", file, log, s.grains.packing_seed);
   } else {
+    if (s.grains.packing_seed > 0)
+      throw SceneError("grains.packing_seed", std::to_string(s.grains.packing_seed),
+                       "needs grains.packing_file = \"@NAME\" (a built-in packing scene to draw anew); a packing file "
+                       "is one packing");
     try {
       p = loadPacking(file);
     } catch (const PackingFileError &e) {

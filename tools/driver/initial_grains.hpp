@@ -39,7 +39,9 @@ Packing cachedPacking(const std::string &name, std::string_view scene_text, cons
 // The packing that built-in scene `name` makes, from the cache (made on first use, as cachedPacking).
 // Throws SceneError(field, value, ...) when `name` is no built-in scene or the cache cannot be read
 // or written: `field` and `value` are what the caller's input called it.
-Packing builtinPacking(const std::string &name, std::string_view field, const std::string &value, std::ostream *log);
+// seed > 0: scene `name` with grains.seed = seed instead, cached as NAME-seedK.h5 (grains.packing_seed).
+Packing builtinPacking(const std::string &name, std::string_view field, const std::string &value, std::ostream *log,
+                       uint64_t seed = 0);
 
 // The initial grains of a scene. Source packing: loads grains.packing_file ("@name" = the packing of
 // built-in scene `name`, from the cache, made on first use) and places it (placePacking); otherwise

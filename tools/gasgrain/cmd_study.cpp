@@ -77,6 +77,7 @@ struct StudyArgs {
   std::vector<std::string> only, sets;
   int members = 0;  // ensemble: --members (members_given says whether it was given)
   bool members_given = false;
+  std::string perturb;  // ensemble: --perturb positions | packing ("" = not given: positions)
 };
 
 const char *kindName(StudyKind k) {
@@ -126,6 +127,7 @@ Json planJson(const StudyPlan &plan, const StudyArgs &a) {
   for (const std::string &s : a.only) only.push(s);
   opts.set("only", std::move(only));
   opts.set("members", a.members_given ? Json(a.members) : Json());
+  opts.set("perturb", a.perturb.empty() ? Json() : Json(a.perturb));
   j.set("options", std::move(opts));
   Json strips = Json::array();
   for (double t : plan.strip_times) strips.push(t);
@@ -199,6 +201,7 @@ StudyArgs withStoredOptions(StudyArgs a, const Json &study) {
     a.members = static_cast<int>(o->numberAt("members"));
     a.members_given = true;
   }
+  if (const Json *p = o->find("perturb"); a.perturb.empty() && p && p->type() == Json::Type::String) a.perturb = p->string();
   return a;
 }
 
@@ -227,6 +230,7 @@ int studyCommand(StudyArgs a) {
     o.only = a.only;
     o.members = a.members;
     o.members_given = a.members_given;
+    o.perturb = a.perturb;
     plan = makePlan(o);
     runs = uniqueRuns(plan);
     for (const StudyMember *m : runs) scenes.push_back(memberScene(plan, *m));
@@ -486,6 +490,12 @@ void addStudyCommand(CLI::App &app) {
       ->allow_extra_args(false);
   CLI::Option *members =
       cmd->add_option("--members", args->members, "ensemble: the number of members m01 .. mNN [default: 8]")->type_name("N");
+  cmd->add_option("--perturb", args->perturb,
+                  "ensemble: what differs between members: positions (every grain moved by 1e-9 d, per-member seeds) "
+                  "or packing (another packing drawn from the same distribution: the packing scene with grains.seed = "
+                  "k, made once per member and cached) [default: positions]")
+      ->type_name("positions|packing")
+      ->check(CLI::IsMember({"positions", "packing"}));
   cmd->add_flag("--no-plots", args->no_plots, "No figures and no python (plot_run.py, compare_runs.py, plot_study.py, ensemble.py)");
   cmd->add_flag("--quiet,-q", args->quiet, "No progress lines (the table and errors are still printed)");
   cmd->footer("Studies:" + names +
@@ -498,6 +508,7 @@ void addStudyCommand(CLI::App &app) {
               "  gasgrain study solvers --until 0.005 --threads 2\n"
               "  gasgrain study accuracy --dry-run\n"
               "  gasgrain study ensemble --small --members 8\n"
+              "  gasgrain study ensemble --small --perturb packing --out runs/ensemble-packings\n"
               "  gasgrain study restitution --small --resume");
   cmd->callback([args, members] {
     args->members_given = members->count() > 0;

@@ -109,13 +109,22 @@ void ensemble(Builder &b, const StudyOptions &o) {
     throw std::invalid_argument(fmt::format("--members {}: an ensemble needs at least 1 member and at most {}", n,
                                             kEnsembleMaxMembers));
   const std::string scene = o.small ? "flip-small-long" : "flip";
-  p.summary = fmt::format("ensemble: {} runs of {} whose initial grains differ by {} d (seeds 1 .. {})", n, scene,
-                          kEnsemblePerturbation, n);
+  const bool packings = o.perturb == "packing";
+  if (!o.perturb.empty() && !packings && o.perturb != "positions")
+    throw std::invalid_argument(fmt::format("--perturb {}: positions or packing", o.perturb));
+  p.summary = packings ? fmt::format("ensemble: {} runs of {}, each on its own packing drawn from the same distribution "
+                                     "(the packing scene with grains.seed = 1 .. {})",
+                                     n, scene, n)
+                       : fmt::format("ensemble: {} runs of {} whose initial grains differ by {} d (seeds 1 .. {})", n,
+                                     scene, kEnsemblePerturbation, n);
   const int width = std::max<int>(2, static_cast<int>(std::to_string(n).size()));
   for (int k = 1; k <= n; ++k) {
-    StudyMember &m = b.add(fmt::format("m{:0{}}", k, width), "ensemble", fmt::format("seed {}", k), scene,
-                           {fmt::format("grains.perturbation={}", kEnsemblePerturbation),
-                            fmt::format("grains.perturbation_seed={}", k)});
+    std::vector<std::string> sets =
+        packings ? std::vector<std::string>{fmt::format("grains.packing_seed={}", k)}
+                 : std::vector<std::string>{fmt::format("grains.perturbation={}", kEnsemblePerturbation),
+                                            fmt::format("grains.perturbation_seed={}", k)};
+    StudyMember &m = b.add(fmt::format("m{:0{}}", k, width), "ensemble",
+                           (packings ? "packing seed " : "seed ") + std::to_string(k), scene, std::move(sets));
     m.value = k;
   }
 }

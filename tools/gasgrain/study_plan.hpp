@@ -39,6 +39,7 @@ struct StudyOptions {
   std::vector<std::string> only;        // run only these member directories (empty: all)
   int members = 0;                      // ensemble: number of members; 0 = not given (the default)
   bool members_given = false;           // --members was given (only the ensemble takes it)
+  std::string perturb;                  // ensemble: "positions" (default, also "") or "packing"
 };
 
 struct StudyPlan {
