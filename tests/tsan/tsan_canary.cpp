@@ -13,9 +13,12 @@
 #include <tbb/parallel_invoke.h>
 #include <tbb/parallel_reduce.h>
 
+#include <atomic>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <thread>
 #include <vector>
 
 int main(int argc, char **argv) {
@@ -45,9 +48,18 @@ int main(int argc, char **argv) {
                                     return s;
                                   }, [](double x, double y) { return x + y; });
     // Two halves at once (the pressure factor's subtree solves), then the main thread reads both.
+    // TSan reports a race only between two threads: on a loaded machine the main thread may run both
+    // halves before the worker wakes, so each half waits (at most 0.2 s) for the other to start.
+    // The wait orders neither increment before the other: the race stays.
+    std::atomic<int> started{0};
     auto half = [&](std::size_t lo, std::size_t hi) {
       for (std::size_t i = lo; i < hi; ++i) b[i] = a[i] - b[i];
-      if (mode == "race-invoke") ++unsynchronised;
+      if (mode != "race-invoke") return;
+      started.fetch_add(1);
+      const auto t0 = std::chrono::steady_clock::now();
+      while (started.load() < 2 && std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(200))
+        std::this_thread::yield();
+      ++unsynchronised;
     };
     tbb::parallel_invoke([&] { half(0, n / 2); }, [&] { half(n / 2, n); });
     for (std::size_t i = 0; i < n; i += 997) total += a[i] + b[i];  // main thread, after
