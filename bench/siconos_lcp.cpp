@@ -77,6 +77,16 @@ void applyImpulses(std::vector<ContactRow> &rows, const std::vector<double> &p, 
   }
 }
 
+// Per grain, its rows and the sign with which each pushes it: -1 as the row's i, +1 as its j.
+std::vector<std::vector<std::pair<uint32_t, double>>> rowsOfGrains(const std::vector<ContactRow> &rows, std::size_t ng) {
+  std::vector<std::vector<std::pair<uint32_t, double>>> of_grain(ng);
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    of_grain[rows[k].i].push_back({static_cast<uint32_t>(k), -1.0});
+    if (rows[k].j >= 0) of_grain[rows[k].j].push_back({static_cast<uint32_t>(k), 1.0});
+  }
+  return of_grain;
+}
+
 struct Problem {
   std::string state;
   std::vector<ContactRow> rows;  // the step's rows, impulses the reference's
@@ -116,11 +126,7 @@ Problem makeProblem(const HardState &hs) {
   pb.q.resize(n);
   for (std::size_t k = 0; k < n; ++k) pb.q[k] = normalVelocity(pb.rows[k], pb.v_free.data()) + pb.rows[k].bias;
   // W_kl = sum over the grains g shared by rows k and l of s_kg s_lg (n_k . n_l) / m_g
-  std::vector<std::vector<std::pair<uint32_t, double>>> of_grain(pb.v_ref.size());  // (row, sign)
-  for (std::size_t k = 0; k < n; ++k) {
-    of_grain[pb.rows[k].i].push_back({static_cast<uint32_t>(k), -1.0});
-    if (pb.rows[k].j >= 0) of_grain[pb.rows[k].j].push_back({static_cast<uint32_t>(k), 1.0});
-  }
+  const auto of_grain = rowsOfGrains(pb.rows, pb.v_ref.size());
   pb.W.assign(n * n, 0.0);
   for (std::size_t g = 0; g < of_grain.size(); ++g)
     for (auto [k, sk] : of_grain[g])
@@ -233,11 +239,7 @@ Point runEngine(const Problem &pb, const char *name, double error_gh, int repeat
 double writeFclib(const Problem &pb, const std::string &path) {
   const std::size_t nc = pb.rows.size(), m = 2 * nc;
   // Per grain its rows and signs; per row the normal and the tangent t = (-n_y, n_x).
-  std::vector<std::vector<std::pair<uint32_t, double>>> of_grain(pb.v_ref.size());
-  for (std::size_t k = 0; k < nc; ++k) {
-    of_grain[pb.rows[k].i].push_back({static_cast<uint32_t>(k), -1.0});
-    if (pb.rows[k].j >= 0) of_grain[pb.rows[k].j].push_back({static_cast<uint32_t>(k), 1.0});
-  }
+  const auto of_grain = rowsOfGrains(pb.rows, pb.v_ref.size());
   auto dir = [&](uint32_t k, int a) -> Vec2 {
     const ContactRow &r = pb.rows[k];
     return a == 0 ? Vec2{r.nx, r.ny} : Vec2{-static_cast<double>(r.ny), r.nx};

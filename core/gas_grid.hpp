@@ -23,6 +23,11 @@ struct GasGrid {
   double rowHeight(int j) const { return j < ny - 1 ? l : height - (ny - 1) * l; }
   // Area of a node's control volume in row j (m^2).
   double cellArea(int j) const { return l * rowHeight(j); }
+  // The top row's node to the top wall (m): l/2 when height / l is an integer.
+  double topNodeToWall() const { return rowHeight(ny - 1) - 0.5 * l; }
+  // An open top wall's ghost value one l above the top node, per unit of its p: p = 0 on the wall
+  // face, linear through the node (-1 at distance l/2, as at every other wall).
+  double openTopGhost() const { return 1.0 - l / topNodeToWall(); }
 };
 
 // The grid of nx nodes across a cell (nx >= 1; ny may come out 0 for a cell flatter than l / 2).

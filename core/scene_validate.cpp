@@ -264,7 +264,7 @@ void validateGas(const GasSettings &g, const CellBox &cell) {
                        num(grid.l), grid.ny, num(cell.height)));
   // An open lid sets p = 0 on the face at the top node's distance h_top - l/2; closer than l/4 the
   // one-sided flux l / d would dwarf the rest of the row's equation.
-  const double d_top = grid.rowHeight(grid.ny - 1) - 0.5 * grid.l;
+  const double d_top = grid.topNodeToWall();
   if (g.open_top && d_top < 0.25 * grid.l)
     refuse("gas.open_top", "true",
            fmt::format("the top node sits {} m below the open top wall (cell.height / l = {}), less than l/4; "

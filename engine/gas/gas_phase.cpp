@@ -338,8 +338,7 @@ struct GasPhase::Impl {
     const double inv2l = 0.5 * inv_l;
     const bool oL = s.open_left, oR = s.open_right, oB = s.open_bottom, oT = s.open_top;
     const double *pp = p.data();
-    // Open top wall: p = 0 on the face at the node's distance h_top - l/2 (pressure_system.cpp).
-    const double ghost_top = 1.0 - g.l / (g.rowHeight(ny - 1) - 0.5 * g.l);
+    const double ghost_top = g.openTopGhost();  // open top wall: p = 0 on its face (core/gas_grid.hpp)
     // (grad p)_k / rho_eff,k by central differences; ghost = p_c (closed wall) or -p_c (open wall).
     tbb::parallel_for(tbb::blocked_range<int>(0, ny), [&](const tbb::blocked_range<int> &rows) {
       for (int j = rows.begin(); j != rows.end(); ++j)

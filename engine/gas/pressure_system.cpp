@@ -61,9 +61,8 @@ void PressureSystemBuilder::assemble(const PressureAssemblyInput &in, Eigen::Vec
   const int nx = g_.nx, ny = g_.ny;
   const double l = g_.l, inv2l = 0.5 / l;
   // The top row's height (its control volume ends at the wall), its node's distance to the top wall
-  // and the ghost factor of an open top wall: p = 0 on the face, linear through the node, read one
-  // l above it (-1 when the node sits l/2 below the face, as at every other wall).
-  const double h_top = g_.rowHeight(ny - 1), d_top = h_top - 0.5 * l, ghost_top = 1.0 - l / d_top;
+  // and the ghost factor of an open top wall (core/gas_grid.hpp).
+  const double h_top = g_.rowHeight(ny - 1), d_top = g_.topNodeToWall(), ghost_top = g_.openTopGhost();
   const double theta = in.theta, expl = 1.0 - theta, inv_h = 1.0 / in.h;
   const bool nonsym = in.system == PressureSystem::NonSymmetric;
   const bool openL = open_[0], openR = open_[1], openB = open_[2], openT = open_[3];
