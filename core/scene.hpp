@@ -139,6 +139,11 @@ enum class DiameterBasis { Mean, Sauter };  // mean d, or <d^3>/<d^2>
 // Time scheme of the pressure step [docs/MODEL.md §5]: the theta scheme (theta = 1: backward Euler),
 // or BDF2, second order and L-stable in the gas alone (gas.theta must then be 1).
 enum class GasScheme { BackwardEuler, Bdf2 };
+// Form of the pressure step's capacity and grain-motion terms [docs/MODEL.md §5]: the advective form
+// of equation (1), phi dP/dt with the source -P div u (the paper's), or the conservative form
+// (phi^n P^{n+1} - phi^{n-1} P^n)/h + div(phi P u), whose discrete gas mass is constant to the
+// solver tolerance with closed walls.
+enum class GasForm { Advective, Conservative };
 
 struct GasSettings {
   bool enabled = false;
@@ -175,6 +180,7 @@ struct GasSettings {
   // "backward-euler" (the theta scheme above) or "bdf2": (3/2 p^{n+1} - 2 p^n + 1/2 p^{n-1}) / h for the
   // capacity term, backward Euler on the first step (no p^{n-1}); requires theta = 1.
   GasScheme scheme = GasScheme::BackwardEuler;
+  GasForm form = GasForm::Advective;
   bool linearised = false;        // conductivity with P0 instead of P (-)
   // Dirichlet p = 0 (open to P0) per wall instead of the closed-wall Neumann condition.
   bool open_left = false, open_right = false, open_bottom = false, open_top = false;

@@ -256,6 +256,16 @@ void validateGas(const GasSettings &g, const CellBox &cell) {
     refuse("gas.theta", num(g.theta),
            "must be 1 with gas.scheme = \"bdf2\" (BDF2 has no theta weighting, its diffusion is at n+1); a theta "
            "below 1 needs gas.scheme = \"backward-euler\"");
+  // The conservative form keeps phi^{n-1} beside phi^n, one level; BDF2 would need phi^{n-2} as well.
+  if (g.form == GasForm::Conservative && g.scheme == GasScheme::Bdf2)
+    refuse("gas.form", "\"conservative\"",
+           "is written for gas.scheme = \"backward-euler\" (the theta scheme); with \"bdf2\" use gas.form = "
+           "\"advective\"");
+  // Its grain-motion term is an explicit flux div(phi P u) on the right-hand side; umfpack's
+  // non-symmetric system puts the advection, upwinded, in the matrix instead.
+  if (g.form == GasForm::Conservative && g.solver == PressureSolverKind::Umfpack)
+    refuse("gas.form", "\"conservative\"",
+           "needs a symmetric pressure system (gas.solver = cg-lagged, cg, cholmod or petsc), not umfpack");
   if (!g.enabled) return;
   const GasGrid grid = gasGridFor(cell, g.nodes_across);
   if (grid.ny < 4)

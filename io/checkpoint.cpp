@@ -280,6 +280,7 @@ std::string encodeCheckpoint(const World &w, const DriverState &driver, uint64_t
     o.array(gs.factor_values);
     o.array(gs.p_prev1);
     o.array(gs.p_prev2);
+    o.array(gs.phi_prev);
   }
   putDriver(o, driver);
   o.put(series_bytes);
@@ -359,6 +360,7 @@ Checkpoint decodeCheckpoint(std::string_view bytes, const std::string &origin) {
     c.gas.factor_values = in.array<double>("gas factor values");
     c.gas.p_prev1 = in.array<double>("gas previous pressure 1");
     c.gas.p_prev2 = in.array<double>("gas previous pressure 2");
+    if (version >= 5) c.gas.phi_prev = in.array<double>("gas previous capacity");
   }
   c.driver = getDriver(in);
   c.series_bytes = in.get<uint64_t>("series_bytes");

@@ -5,7 +5,8 @@
 // array in the current (spatially reordered) order, the contact warm start, the gas pressure with the
 // rest of the gas phase's state that carries across steps (GasRestartState: the diameter in kappa,
 // the matrix values of the symbolic analysis, cg-lagged's counter and preconditioner values, the
-// previous pressures p^(n-1), p^(n-2) of the extrapolated guess), the adaptive relaxation
+// previous pressures p^(n-1), p^(n-2) of the extrapolated guess, from version 5 the capacity
+// phi^(n-1) of the conservative gas form), the adaptive relaxation
 // controller's state (from format version 3; a version-2 file reads as its initial state), the
 // run's DriverState (io/run_record.hpp) (output counters, last output steps, snapshot records, summed stage
 // times and incidents), the byte length of series.csv when it was written and the state hash.
@@ -37,7 +38,7 @@
 
 namespace gg {
 
-inline constexpr uint32_t kCheckpointFormatVersion = 4;  // 2: the previous pressures of the guess; 3: the relaxation controller; 4: its count of capped solves
+inline constexpr uint32_t kCheckpointFormatVersion = 5;  // 2: the previous pressures of the guess; 3: the relaxation controller; 4: its count of capped solves; 5: phi^(n-1) of the conservative gas form
 inline constexpr uint32_t kOldestCheckpointFormatVersion = 2;  // read too: its controller state is the initial one
 
 // A checkpoint that cannot be used: unreadable, truncated, corrupt, of another format version, of

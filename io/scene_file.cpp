@@ -171,6 +171,8 @@ constexpr EnumName<DiameterBasis> kDiameterNames[] = {{DiameterBasis::Mean, "mea
                                                      {DiameterBasis::Sauter, "sauter"}};
 constexpr EnumName<GasScheme> kGasSchemeNames[] = {{GasScheme::BackwardEuler, "backward-euler"},
                                                   {GasScheme::Bdf2, "bdf2"}};
+constexpr EnumName<GasForm> kGasFormNames[] = {{GasForm::Advective, "advective"},
+                                              {GasForm::Conservative, "conservative"}};
 constexpr EnumName<ContactStopRule> kStopRuleNames[] = {{ContactStopRule::ImpulseChange, "impulse-change"},
                                                        {ContactStopRule::ContactError, "contact-error"}};
 constexpr EnumName<ColourBy> kColourNames[] = {{ColourBy::None, "none"},
@@ -185,6 +187,7 @@ std::span<const EnumName<CutoffBasis>> enumNames(CutoffBasis) { return kCutoffNa
 std::span<const EnumName<VelocityAverage>> enumNames(VelocityAverage) { return kVelocityNames; }
 std::span<const EnumName<DiameterBasis>> enumNames(DiameterBasis) { return kDiameterNames; }
 std::span<const EnumName<GasScheme>> enumNames(GasScheme) { return kGasSchemeNames; }
+std::span<const EnumName<GasForm>> enumNames(GasForm) { return kGasFormNames; }
 std::span<const EnumName<ColourBy>> enumNames(ColourBy) { return kColourNames; }
 std::span<const EnumName<ContactStopRule>> enumNames(ContactStopRule) { return kStopRuleNames; }
 
@@ -451,6 +454,7 @@ const std::vector<Field> &fields() {
       field("gas", "guess_order", &S::gas, &GasSettings::guess_order),
       field("gas", "theta", &S::gas, &GasSettings::theta),
       field("gas", "scheme", &S::gas, &GasSettings::scheme),
+      field("gas", "form", &S::gas, &GasSettings::form),
       field("gas", "linearised", &S::gas, &GasSettings::linearised),
       field("gas", "open_left", &S::gas, &GasSettings::open_left),
       field("gas", "open_right", &S::gas, &GasSettings::open_right),

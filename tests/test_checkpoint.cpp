@@ -169,6 +169,13 @@ Scene withContactSolver(ContactSolverKind k) {
   return s;
 }
 
+// The conservative gas form: its phi^(n-1) is part of the state a resume needs.
+Scene conservativeGasScene() {
+  Scene s = withGasSolver(PressureSolverKind::CgLagged);
+  s.gas.form = GasForm::Conservative;
+  return s;
+}
+
 // Adaptive w: the checkpoint (step 130) falls after a probe step (8k - 1) and its decision state.
 Scene adaptiveScene() {
   Scene s = smallScene(false);
@@ -188,7 +195,8 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Resume,
                                            ResumeCase{"gas_cholmod", withGasSolver(PressureSolverKind::Cholmod), 130},
                                            ResumeCase{"gas_umfpack", withGasSolver(PressureSolverKind::Umfpack), 130},
                                            ResumeCase{"gas_cg", withGasSolver(PressureSolverKind::Cg), 130},
-                                           ResumeCase{"gas_cg_lagged", withGasSolver(PressureSolverKind::CgLagged), 130}),
+                                           ResumeCase{"gas_cg_lagged", withGasSolver(PressureSolverKind::CgLagged), 130},
+                                           ResumeCase{"gas_conservative", conservativeGasScene(), 130}),
                          [](const auto &param_info) { return std::string(param_info.param.name); });
 
 // gas.solver = "petsc" where this build has it: its hierarchy is rebuilt from the stored values of the
@@ -322,13 +330,24 @@ std::size_t relaxBlockAt(const World &w, const std::string &bytes) {
   EXPECT_LT(at, bytes.size());
   return at - 3 * sizeof(int32_t);
 }
+
+// The current bytes as version 4 wrote them: without phi^(n-1) of the conservative gas form, an
+// empty array (its 8-byte length) right after p^(n-2), which is located by its values.
+std::string asVersionFour(const World &w, const std::string &bytes) {
+  const std::vector<double> p2 = w.gas->restartState().p_prev2;
+  EXPECT_FALSE(p2.empty());
+  const std::size_t at = bytes.find(std::string(reinterpret_cast<const char *>(p2.data()), p2.size() * sizeof(double)));
+  EXPECT_NE(at, std::string::npos);
+  return olderFormat(bytes, at + p2.size() * sizeof(double), sizeof(uint64_t), 4);
+}
 }  // namespace
 
 TEST(Checkpoint, VersionTwoIsReadWithAnInitialController) {
   World w = freshWorld(smallScene(true));
   steps(w, 20);
-  const std::string now = checkpointBytes(w);
-  const std::size_t block = relaxBlockAt(w, now), block_bytes = 8 * sizeof(int32_t) + 2 * (sizeof(double) + sizeof(int32_t));
+  const std::string current = checkpointBytes(w), now = asVersionFour(w, current);
+  // The controller's block comes before the gas state: the same offset in both.
+  const std::size_t block = relaxBlockAt(w, current), block_bytes = 8 * sizeof(int32_t) + 2 * (sizeof(double) + sizeof(int32_t));
   const std::string v2 = olderFormat(now, block, block_bytes, 2);
   const Checkpoint c = decodeCheckpoint(v2, "v2");
   EXPECT_EQ(c.relax, RelaxationControl{});
@@ -346,13 +365,24 @@ TEST(Checkpoint, VersionThreeIsReadWithoutTheCapCount) {
   steps(w, 20);
   w.contacts.relax.capped_in_row = 3;
   w.contacts.relax.moves = 2;
-  const std::string now = checkpointBytes(w);
-  const std::size_t block = relaxBlockAt(w, now);
+  const std::string current = checkpointBytes(w), now = asVersionFour(w, current);
+  const std::size_t block = relaxBlockAt(w, current);  // before the gas state: the same in both
   const Checkpoint c = decodeCheckpoint(olderFormat(now, block + 7 * sizeof(int32_t), sizeof(int32_t), 3), "v3");
   RelaxationControl expected = w.contacts.relax;
   expected.capped_in_row = 0;
   EXPECT_EQ(c.relax, expected);
-  EXPECT_EQ(decodeCheckpoint(now, "v4").relax, w.contacts.relax);
+  EXPECT_EQ(decodeCheckpoint(current, "v5").relax, w.contacts.relax);
+}
+
+// Version 4 had no phi^(n-1) (gas.form = "conservative" came with version 5): read with it empty,
+// which is what an advective scene stores; the state is the same.
+TEST(Checkpoint, VersionFourIsReadWithoutThePreviousCapacity) {
+  World w = freshWorld(smallScene(true));
+  steps(w, 20);
+  const Checkpoint c = decodeCheckpoint(asVersionFour(w, checkpointBytes(w)), "v4");
+  EXPECT_TRUE(c.gas.phi_prev.empty());
+  EXPECT_EQ(stateHash(restoreWorld(w.scene, c)), stateHash(w));
+  EXPECT_EQ(checkpointBytes(restoreWorld(w.scene, c)), checkpointBytes(w));
 }
 
 // --- refusals ------------------------------------------------------------------------------------

@@ -178,6 +178,43 @@ bool iterative(PressureSolverKind k) {
   return k == PressureSolverKind::Cg || k == PressureSolverKind::CgLagged || k == PressureSolverKind::Petsc;
 }
 
+// Moving grains (no contacts: x += h v; ~0.8 solid fraction above a 4 mm gap, speeds up to 0.2 m/s,
+// 200 steps of 1e-5 s = at most 0.4 mm of travel, more than a grid spacing): with the conservative
+// form the discrete mass sum_c area_c phi_c^n P_c^{n+1} changes only by h sum_c r_c, r the solver
+// residual (pressure_system.hpp), and P0 sum_c area_c phi_c is constant because the weights of every
+// grain sum to 1; so its drift is the frozen case's (below). The advective form (1) drifts by its
+// discretisation error, O(p/P0) times the mismatch of its -P div u against the change of phi.
+TEST(GasPressure, ConservativeFormKeepsTheGasMassWithMovingGrains) {
+  const CellBox box{0.014, 0.017};
+  for (PressureSolverKind kind : {PressureSolverKind::CgLagged, PressureSolverKind::Cholmod}) {
+    double drift[2] = {0, 0};
+    for (GasForm form : {GasForm::Advective, GasForm::Conservative}) {
+      Grains g = gapPacking(box, 4e-3, 3, 0.2);
+      GasSettings gs = gasSettings(40, kind);
+      gs.form = form;
+      GasPhase gas(gs, box, g);
+      randomPressure(gas, 5, 200.0);
+      const double m0 = gas.gasMass();
+      double worst = 0;
+      for (int n = 0; n < 200; ++n) {
+        gas.smooth(g);
+        ASSERT_TRUE(gas.solvePressure(1e-5).ok) << gas.lastSolveStatus().message;
+        worst = std::max(worst, std::abs(gas.gasMass() - m0) / m0);
+        for (std::size_t i = 0; i < g.size(); ++i) {
+          g.x[i].x += 1e-5 * g.v[i].x;
+          g.x[i].y += 1e-5 * g.v[i].y;
+        }
+      }
+      drift[form == GasForm::Conservative] = worst;
+    }
+    std::printf("  %-9s largest relative gas mass drift over 200 steps: advective %.3e, conservative %.3e\n",
+                pressureSolverName(kind), drift[0], drift[1]);
+    // The frozen case's bound for the solver residual (5e-9 of sum phi |p| dA, which is ~1e-3 of the
+    // P0-dominated mass here: ~5e-12), with a factor 4 for the 4x more steps: 2e-11.
+    EXPECT_LT(drift[1], 2e-11) << pressureSolverName(kind);
+  }
+}
+
 TEST(GasPressure, GasMassConservedWithFrozenGrains) {
   // Frozen grains (v = 0, no smoothing update): sum_c phi_c l^2 (p^{n+1} - p^n) = h sum_c r_c, r the
   // solver residual, because the closed-wall diffusion operator has zero column sums.

@@ -490,6 +490,13 @@ TEST(SceneFile, RoundTripReproducesEveryField) {
   EXPECT_NE(bt, vt);
   EXPECT_EQ(sceneToToml(parseScene(bt, "round trip")), bt);
   EXPECT_EQ(parseScene(bt, "round trip").gas.scheme, GasScheme::Bdf2);
+  Scene f = v;  // gas.form = "conservative" refuses everyFieldChanged()'s umfpack
+  f.gas.form = GasForm::Conservative;
+  f.gas.solver = PressureSolverKind::Cg;
+  const std::string ft = sceneToToml(f);
+  EXPECT_NE(ft, vt);
+  EXPECT_EQ(sceneToToml(parseScene(ft, "round trip")), ft);
+  EXPECT_EQ(parseScene(ft, "round trip").gas.form, GasForm::Conservative);
   // Every key written differs from the default scene's text: nothing is left out of the writer.
   const toml::table changed = toml::parse(vt), defaults = toml::parse(sceneToToml(Scene{}));
   std::size_t keys = 0;
@@ -505,6 +512,7 @@ TEST(SceneFile, RoundTripReproducesEveryField) {
       ASSERT_NE(c2, nullptr) << sec.str() << "." << k.str();
       if (sec.str() == "walls") continue;  // walls.enabled = true was restored above
       if (sec.str() == "gas" && k.str() == "scheme") continue;  // bdf2 needs theta = 1: checked below
+      if (sec.str() == "gas" && k.str() == "form") continue;  // conservative needs no umfpack: checked below
       EXPECT_NE(valueString(n), valueString(*c2)) << sec.str() << "." << k.str() << " not changed or not written";
     }
   }

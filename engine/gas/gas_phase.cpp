@@ -72,6 +72,10 @@ struct GasPhase::Impl {
   Eigen::VectorXd p1, p2;       // p^(n-1), p^(n-2) (Pa): the extrapolated guess; p1 also BDF2's p^(n-1)
   Eigen::VectorXd p_star;       // BDF2: 2 p^n - p^(n-1), p in the explicit terms (Pa)
   int history = 0;              // how many of p1, p2 hold a past pressure (0..2)
+  // gas.form = "conservative": phi of the last pressure solve, phi^{n-1} of the next (-); empty
+  // before the first solve and after the grain count changed (then phi^{n-1} = phi^n for one step:
+  // an inserted grain takes its pore space without compressing the gas, as in the advective form).
+  std::vector<double> phi_prev;
   std::vector<double> gx, gy;   // scratch of applyPressureForce: (grad p)_k / rho_eff,k
 
   // Smoothing bins.
@@ -170,8 +174,10 @@ struct GasPhase::Impl {
 
   void smooth(const Grains &gr, const RankSum &sum = {}) {
     // A rank's share changes size when grains migrate: the diameter is then recomputed every step.
+    const std::size_t count_before = d_count;
     if (sum) updateDiameter(gr, sum);
     else if (gr.size() != d_count) updateDiameter(gr);
+    if (d_count != count_before) phi_prev.clear();
     bin(gr);
     NodeAcc *A = acc.data();
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n), [=](const tbb::blocked_range<std::size_t> &r) {
@@ -287,6 +293,10 @@ struct GasPhase::Impl {
           return lo;
         },
         [](double a, double c) { return std::min(a, c); });
+    // The conservative form [docs/MODEL.md §5]: phi^{n-1} from the last solve, phi^n itself on the
+    // first step (no compaction term then).
+    const bool cons = s.form == GasForm::Conservative;
+    if (cons && phi_prev.size() != n) phi_prev = phi;
     PressureAssemblyInput in{K,
                              phi,
                              ux,
@@ -297,8 +307,10 @@ struct GasPhase::Impl {
                              p0,
                              h,
                              s.theta,
-                             solver.system()};
+                             solver.system(),
+                             cons ? std::span<const double>(phi_prev) : std::span<const double>{}};
     system.assemble(in, b);
+    if (cons) phi_prev = phi;  // same size: no allocation
     setGuess(p_new);
     last = solver.solve(system.matrix(), b, p_new);
     if (!(p_min > 0)) {
@@ -391,7 +403,7 @@ GasPhase::GasPhase(const GasSettings &settings, const CellBox &box, const Grains
   // looks at them; CHOLMOD's does not).
   for (std::size_t k = 0; k < m.n; ++k) m.K[k] = m.s.p0 * m.kappa[k] / m.s.viscosity;
   PressureAssemblyInput in{m.K,  m.phi, m.ux, m.uy, {m.p.data(), m.n}, {}, {}, m.s.p0, kNominalH, m.s.theta,
-                           m.solver.system()};
+                           m.solver.system(), {}};
   m.system.assemble(in, m.b);
   const PressureMatrix &A = m.system.matrix();
   m.analysis_values.assign(A.valuePtr(), A.valuePtr() + A.nonZeros());
@@ -442,7 +454,7 @@ GasRestartState GasPhase::restartState() const {
     return m.history >= needed ? std::vector<double>(v.data(), v.data() + v.size()) : std::vector<double>{};
   };
   return {m.d,           static_cast<uint64_t>(m.d_count), m.analysis_values, ps.solves, std::move(ps.factor_values),
-          values(m.p1, 1), values(m.p2, 2)};
+          values(m.p1, 1), values(m.p2, 2),  m.phi_prev};
 }
 
 void GasPhase::restore(const GasRestartState &st, const Grains &grains) {
@@ -466,7 +478,10 @@ void GasPhase::restore(const GasRestartState &st, const Grains &grains) {
   m.history = st.p_prev2.empty() ? (st.p_prev1.empty() ? 0 : 1) : 2;
   if (m.history >= 1) m.p1 = Eigen::Map<const Eigen::VectorXd>(st.p_prev1.data(), static_cast<Eigen::Index>(m.n));
   if (m.history >= 2) m.p2 = Eigen::Map<const Eigen::VectorXd>(st.p_prev2.data(), static_cast<Eigen::Index>(m.n));
+  if (!st.phi_prev.empty() && st.phi_prev.size() != m.n)
+    throw std::runtime_error(fmt::format("gas restart state: phi^(n-1) of {} values for {} nodes", st.phi_prev.size(), m.n));
   m.smooth(grains);  // A's values are rewritten by the next assemble
+  m.phi_prev = st.phi_prev;  // after smooth(), which drops it when a rank's share changes the count
 }
 
 }  // namespace gg

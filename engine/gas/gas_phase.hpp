@@ -29,6 +29,8 @@ struct GasRestartState {
   // p^(n-1), p^(n-2) (Pa) for the extrapolated guess, p^(n-1) also for gas.scheme = "bdf2"; kept
   // whatever gas.guess_order is; empty: none yet (the next step is then backward Euler with bdf2).
   std::vector<double> p_prev1, p_prev2;
+  // gas.form = "conservative": phi^(n-1) (-), the capacity of the last solve; empty otherwise.
+  std::vector<double> phi_prev;
 };
 
 

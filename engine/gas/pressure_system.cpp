@@ -73,6 +73,11 @@ void PressureSystemBuilder::assemble(const PressureAssemblyInput &in, Eigen::Vec
   if (bdf2 && (theta != 1.0 || in.p_prev.size() != in.p.size() || in.p_star.size() != in.p.size()))
     throw std::logic_error("pressure assembly: BDF2 needs theta = 1, p^{n-1} and p* of every node");
   const double *pm = in.p_prev.data(), *q = in.p_star.empty() ? p : in.p_star.data();
+  const bool cons = !in.phi_prev.empty();
+  if (cons && (bdf2 || nonsym || in.phi_prev.size() != in.p.size()))
+    throw std::logic_error("pressure assembly: the conservative form needs the theta scheme, the symmetric system "
+                           "and phi^{n-1} of every node");
+  const double *phm = in.phi_prev.data();
   const double p0 = in.p0;
   double *fE = fE_.data(), *fN = fN_.data();
   double *val = A_.valuePtr();
@@ -117,17 +122,28 @@ void PressureSystemBuilder::assemble(const PressureAssemblyInput &in, Eigen::Vec
         const double m = phc * area * inv_h;
         double diag = (bdf2 ? 1.5 * m : m) + theta * (kE + kW + kN + kS + kWall);
         double rhs = bdf2 ? m * (2.0 * pc - 0.5 * pm[c]) : m * pc;
+        if (cons) rhs = area * inv_h * (phm[c] * pc - p0 * (phc - phm[c]));
         if (expl != 0.0)  // the theta scheme only: q = p^n here
           rhs += expl * (kE * (pE - pc) + kW * (pW - pc) + kN * (pN - pc) + kS * (pS - pc) - kWall * pc);
-        // Source -P_c l^2 div u, flux form with u . n = 0 on the walls.
         const double uE = hasE ? 0.5 * (ux[c] + ux[c + 1]) : 0.0;
         const double uW = hasW ? 0.5 * (ux[c - 1] + ux[c]) : 0.0;
         const double uN = hasN ? 0.5 * (uy[c] + uy[c + nx]) : 0.0;
         const double uS = hasS ? 0.5 * (uy[c - nx] + uy[c]) : 0.0;
-        rhs -= (p0 + qc) * l * ((uE - uW) + (uN - uS));
+        if (cons) {
+          // Net outflow of phi P u: each face's (phi P)_f u_f L_f, the same for its two nodes.
+          const double fc = phc * (p0 + qc);
+          const auto face = [&](bool has, int nb) { return has ? 0.5 * (fc + phi[nb] * (p0 + q[nb])) : 0.0; };
+          rhs -= hr * (face(hasE, c + 1) * uE - face(hasW, c - 1) * uW) +
+                 l * (face(hasN, c + nx) * uN - face(hasS, c - nx) * uS);
+        } else {
+          // Source -P_c l^2 div u, flux form with u . n = 0 on the walls.
+          rhs -= (p0 + qc) * l * ((uE - uW) + (uN - uS));
+        }
 
         double oS = -theta * kS, oW = -theta * kW, oE = -theta * kE, oN = -theta * kN;
-        if (!nonsym) {
+        if (cons) {
+          // The conservative form's advection is in its flux above.
+        } else if (!nonsym) {
           // Explicit advection phi u . grad p^n, central differences.
           rhs -= area * phc * (ux[c] * (pE - pW) + uy[c] * (pN - pS)) * inv2l;
         } else {

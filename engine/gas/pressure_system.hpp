@@ -15,6 +15,12 @@
 //  - Advection: Symmetric system: explicit, central differences of p^n (ghost = p_c at a closed wall,
 //    -p_c at an open one) on the right-hand side. NonSymmetric system: implicit first-order upwind
 //    in the matrix (same ghosts), backward Euler.
+//  - Conservative form (gas.form = "conservative", phi_prev given): the capacity and grain terms
+//    become (l^2/h)(phi_c^n P_c^{n+1} - phi_c^{n-1} P_c^n) + sum_f L_f (phi P)_f u_f . n_f, with
+//    (phi P)_f the mean of the face's two nodes at p^n, L_f the face's length (hr for east and west,
+//    l for north and south) and u . n = 0 on every wall: every face's flux leaves one node and enters
+//    the other, so with closed walls sum_c area_c phi_c^n P_c^{n+1} = sum_c area_c phi_c^{n-1} P_c^n up
+//    to the linear solve's residual.
 //  - BDF2 (gas.scheme = "bdf2", p_prev given; theta = 1): the capacity term becomes
 //    (phi_c l^2/h)(3/2 p_c^{n+1} - 2 p_c^n + 1/2 p_c^{n-1}), the diffusion stays implicit at n+1, and
 //    the explicit terms (advection, the P_c of the source) see p* = 2 p^n - p^{n-1} (p_star), p
@@ -45,6 +51,9 @@ struct PressureAssemblyInput {
   double h = 0;                     // time step (s)
   double theta = 1;                 // 1 = backward Euler (-)
   PressureSystem system = PressureSystem::Symmetric;
+  // gas.form = "conservative": phi^{n-1}, the capacity of the previous step (-); empty: the
+  // advective form (1). Needs the symmetric system and the theta scheme.
+  std::span<const double> phi_prev;
 };
 
 class PressureSystemBuilder {

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 
 #include "core/workers.hpp"
@@ -158,6 +159,28 @@ TEST(Distributed, AgreesWithTheOneProcessStep) {
     EXPECT_NEAR(od.p_bottom, o1.p_bottom, 0.01 * std::abs(o1.p_bottom) + 1e-6);
     EXPECT_NEAR(od.gas_mass, o1.gas_mass, 1e-9 * o1.gas_mass);
     EXPECT_EQ(od.n_grains, o1.n_grains);
+  }
+}
+
+// gas.form = "conservative" on the ranks: the gas mass stays at its initial value to the pressure
+// solve's residual (the bound of GasPressure.ConservativeFormKeepsTheGasMassWithMovingGrains,
+// 2e-11 over 200 steps), with grains crossing the strip borders, so every rank's phi^(n-1) is the
+// whole grid's.
+TEST(Distributed, ConservativeGasFormKeepsTheGasMass) {
+  RankComm comm;
+  Case c = smallCase(true);
+  c.scene.contacts.solver = ContactSolverKind::Coloured;
+  c.scene.gas.form = GasForm::Conservative;
+  DistributedWorld dw = makeDistributedWorld(c.scene, c.grains, comm);
+  const double m0 = observeDistributed(dw).gas_mass;
+  double worst = 0;
+  for (int s = 0; s < 150; ++s) {
+    stepDistributed(dw);
+    worst = std::max(worst, std::abs(observeDistributed(dw).gas_mass - m0) / m0);
+  }
+  if (comm.rank() == 0) {
+    std::printf("[ conserve ] %d ranks: largest relative gas mass drift over 150 steps %.3e\n", comm.size(), worst);
+    EXPECT_LT(worst, 2e-11);
   }
 }
 
