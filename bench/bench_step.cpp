@@ -42,6 +42,7 @@
 
 #include "core/hash.hpp"
 #include "bench/bench_common.hpp"
+#include "tools/driver/hard_states.hpp"
 #include "io/atomic_file.hpp"
 #include "io/checkpoint.hpp"
 #include "engine/setup.hpp"
@@ -65,19 +66,19 @@ struct SizeSpec {
 };
 
 const std::vector<SizeSpec> &sizes() {
-  // Every state from the packing as stored (its settling overlaps kept) at h = 1e-5 s, whatever the
-  // scenes' defaults: BM_Step measures the same step as it always did.
-  const std::string h = "time.h=1e-5", keep = "grains.overlap_removal=0";
+  // Every state pinned as the stored hard states are (tools/driver/hard_states.hpp): BM_Step
+  // measures the same step as it always did.
+  const auto pin = [](std::vector<std::string> extra = {}) { return pinnedFlipSettings(std::move(extra)); };
   static const std::vector<SizeSpec> s = {
-      {"10k", "pack-small", "flip-small", {h, keep}, 1, 20},
-      {"40k", "pack-small", "flip-small", {h, keep, "cell.width=0.028", "cell.height=0.034", "gas.nodes_across=80"}, 2, 10},
-      {"160k", "pack-paper", "flip", {h, keep}, 1, 5},
-      {"640k", "pack-paper", "flip", {h, keep, "cell.width=0.112", "cell.height=0.136", "gas.nodes_across=320"}, 2, 3},
+      {"10k", "pack-small", "flip-small", pin(), 1, 20},
+      {"40k", "pack-small", "flip-small", pin({"cell.width=0.028", "cell.height=0.034", "gas.nodes_across=80"}), 2, 10},
+      {"160k", "pack-paper", "flip", pin(), 1, 5},
+      {"640k", "pack-paper", "flip", pin({"cell.width=0.112", "cell.height=0.136", "gas.nodes_across=320"}), 2, 3},
       // Stand-ins from pack-small while pack-paper is not made: the same cells and grids as 160k and
       // 640k, tiled 4 x 4 and 8 x 8 from the 9800-grain packing (its 14 mm x 17 mm cell is the paper's
       // scaled by 1/4).
-      {"156k", "pack-small", "flip-small", {h, keep, "cell.width=0.056", "cell.height=0.068", "gas.nodes_across=160"}, 4, 5},
-      {"627k", "pack-small", "flip-small", {h, keep, "cell.width=0.112", "cell.height=0.136", "gas.nodes_across=320"}, 8, 3},
+      {"156k", "pack-small", "flip-small", pin(cell156kSettings()), 4, 5},
+      {"627k", "pack-small", "flip-small", pin({"cell.width=0.112", "cell.height=0.136", "gas.nodes_across=320"}), 8, 3},
   };
   return s;
 }

@@ -36,18 +36,10 @@ std::vector<std::string> pileOverrides(int layers, const char *height) {
           fmt::format("grains.count={}", pileGrainCount(layers)), "grains.list=[]"};
 }
 
-// The 156k cell: the paper's 56 mm x 68 mm with its 160-node grid (spacing 0.35 mm = 2.5 d). A
-// function, not a namespace-scope vector: the table is built during other files' static
+// Functions, not namespace-scope vectors: the table is built during other files' static
 // initialisation (the benchmarks register one per state).
-std::vector<std::string> cell156k() { return {"cell.width=0.056", "cell.height=0.068", "gas.nodes_across=160"}; }
-
-// The flip states are defined by steps of 1e-5 s from the packing as stored (its settling overlaps
-// kept), whatever the scenes' defaults, so that a state and the measurements made on it stay what
-// they were.
-std::vector<std::string> pinned(std::vector<std::string> a = {}) {
-  a.insert(a.begin(), {"time.h=1e-5", "grains.overlap_removal=0"});
-  return a;
-}
+std::vector<std::string> cell156k() { return cell156kSettings(); }
+std::vector<std::string> pinned(std::vector<std::string> a = {}) { return pinnedFlipSettings(std::move(a)); }
 
 std::vector<std::string> plus(std::vector<std::string> a, const std::vector<std::string> &b) {
   a.insert(a.end(), b.begin(), b.end());
@@ -55,6 +47,15 @@ std::vector<std::string> plus(std::vector<std::string> a, const std::vector<std:
 }
 
 }  // namespace
+
+std::vector<std::string> pinnedFlipSettings(std::vector<std::string> extra) {
+  extra.insert(extra.begin(), {"time.h=1e-5", "grains.overlap_removal=0"});
+  return extra;
+}
+
+std::vector<std::string> cell156kSettings() {
+  return {"cell.width=0.056", "cell.height=0.068", "gas.nodes_across=160"};
+}
 
 int64_t pileGrainCount(int layers, int across) {
   return static_cast<int64_t>((layers + 1) / 2) * across + static_cast<int64_t>(layers / 2) * (across - 1);

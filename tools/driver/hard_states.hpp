@@ -62,6 +62,13 @@ int64_t pileGrainCount(int layers, int across = kPileAcross);
 
 // The state's scene: the built-in scene with the state's overrides, then `extra` ones.
 Scene hardStateScene(const HardState &s, const std::vector<std::string> &extra = {});
+
+// The settings the stored flip states and BM_Step's states are made with, whatever the scenes'
+// defaults: steps of 1e-5 s from the packing as stored (its settling overlaps kept), so that a state
+// and the measurements made on it stay what they were; `extra` follows them.
+std::vector<std::string> pinnedFlipSettings(std::vector<std::string> extra = {});
+// The 156k cell: the paper's 56 mm x 68 mm with its 160-node grid (spacing 0.35 mm = 2.5 d).
+std::vector<std::string> cell156kSettings();
 // The state's initial grains under its scene; packings made on first use say so on `log` (may be null).
 Grains hardStateGrains(const HardState &s, const Scene &scene, std::ostream *log);
 
