@@ -1,9 +1,14 @@
 find_package(benchmark REQUIRED)
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-list(REMOVE_ITEM bench_sources ${CMAKE_CURRENT_SOURCE_DIR}/mpi_step.cpp ${CMAKE_CURRENT_SOURCE_DIR}/siconos_lcp.cpp)
+list(REMOVE_ITEM bench_sources ${CMAKE_CURRENT_SOURCE_DIR}/mpi_step.cpp ${CMAKE_CURRENT_SOURCE_DIR}/siconos_lcp.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/error_bound.cpp)
 add_executable(gasgrain_bench ${bench_sources})
 target_link_libraries(gasgrain_bench PRIVATE gasgrain_driver SuiteSparse::SuiteSparse fmt::fmt benchmark::benchmark gasgrain_warnings)
 target_compile_definitions(gasgrain_bench PRIVATE GASGRAIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# How far the contact error bounds the velocity error on the stored states (docs/STUDIES.md).
+add_executable(gasgrain_error_bound error_bound.cpp)
+target_link_libraries(gasgrain_error_bound PRIVATE gasgrain_driver fmt::fmt gasgrain_warnings)
 
 # The distributed step on a stored state, run under mpirun (bench/README.md), where MPI was found.
 if(GASGRAIN_HAVE_MPI)

@@ -1,0 +1,181 @@
+// gasgrain_error_bound [--states flow-160k,heap-small,heap-156k,pile-400] [--relaxations 1,1.8]
+//                      [--errors 0.3,0.1,0.01,0.001] [--max-sweeps 20000] [--check-every 5]
+// How far the contact error (docs/MODEL.md §6.4) bounds the grain-velocity error, per stored hard
+// state (`gasgrain state make NAME`): the next step's contact problem of the state, its warm start
+// the impulses the engine would start from (the state's, matched to the step's rows by grain ids),
+// its reference the engine's Newton solve to rounding. From the warm start, sequential Gauss-Seidel
+// sweeps with each relaxation; the contact error is read every --check-every sweeps, and at the
+// first reading below each --errors threshold (g h) the largest grain-velocity error against the
+// reference is printed, in g h, with its ratio to the contact error. One thread: the sweeps are
+// the sequential solver's (the coloured one reaches the same errors in other sweep counts).
+// Results: docs/STUDIES.md (contact error against the relative impulse change).
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "engine/world.hpp"
+#include "io/checkpoint.hpp"
+#include "io/scene_file.hpp"
+#include "solvers/contact/contact_error.hpp"
+#include "solvers/contact/gauss_seidel.hpp"
+#include "tools/driver/hard_states.hpp"
+
+namespace {
+
+using namespace gg;
+
+std::vector<std::string> split(const std::string &s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string x; std::getline(in, x, ',');)
+    if (!x.empty()) out.push_back(x);
+  return out;
+}
+
+// A row's grains by identity (ids survive the reordering of the first step); a wall by its code.
+uint64_t pairKey(uint32_t id_i, int32_t j, const std::vector<uint32_t> &ids) {
+  const uint64_t b = j >= 0 ? ids[static_cast<std::size_t>(j)] : (uint64_t{1} << 31) + static_cast<uint64_t>(-j);
+  return (uint64_t{id_i} << 32) | b;
+}
+
+struct Problem {
+  std::vector<ContactRow> rows;  // impulses: the warm start
+  std::vector<Vec2> v_free, v_ref;
+  std::vector<double> inv_m;
+  double gh = 0;  // g h (m/s)
+  double ref_error = 0;  // the reference's own contact error (m/s)
+};
+
+Problem makeProblem(const HardState &hs) {
+  const StoredHardState st = storedHardState(hs, hardStatesDir());
+  if (!st.stored) throw std::runtime_error(fmt::format("state {} is not stored: `gasgrain state make {}`", hs.name, hs.name));
+  const Checkpoint c = readCheckpoint(st.file);
+  const Scene scene = parseScene(c.scene_toml, "stored state " + hs.name,
+                                 {"contacts.solver=newton", "contacts.tolerance=1e-13", "contacts.max_sweeps=10000",
+                                  "contacts.adaptive_relaxation=false", "contacts.active_set=false"});
+  World w = makeWorld(scene, Grains{});
+  restoreState(w, c);
+  // The warm start as stored, keyed by grain ids.
+  std::unordered_map<uint64_t, double> warm;
+  const WarmStart &ws = w.contacts.warm;
+  for (std::size_t i = 0; i + 1 < ws.start.size(); ++i)
+    for (uint32_t e = ws.start[i]; e < ws.start[i + 1]; ++e)
+      warm[pairKey(w.grains.id[i], ws.partner[e], w.grains.id)] = ws.p[e];
+  step(w);
+  if (!w.profile.contacts_converged)
+    std::cerr << fmt::format("gasgrain_error_bound: {}: the reference Newton solve stopped on its cap\n", hs.name);
+  Problem pb;
+  pb.rows = w.contacts.rows;
+  pb.v_ref = w.grains.v;
+  pb.inv_m = w.grains.inv_mass;
+  pb.gh = gravityStepVelocity(w.scene);
+  pb.ref_error = contactError(pb.rows, pb.v_ref).max_abs;
+  // v_free = v_ref - M^-1 J^T p_ref, then the warm start's impulses applied to it.
+  pb.v_free = pb.v_ref;
+  for (ContactRow r : pb.rows) {
+    r.p = -r.p;
+    applyImpulse(r, pb.v_free.data(), pb.inv_m.data());
+  }
+  for (ContactRow &r : pb.rows) {
+    const auto it = warm.find(pairKey(w.grains.id[static_cast<std::size_t>(r.i)], r.j, w.grains.id));
+    r.p = it == warm.end() ? 0.0 : it->second;
+  }
+  return pb;
+}
+
+double maxVelocityError(const std::vector<Vec2> &v, const std::vector<Vec2> &ref) {
+  double e = 0;
+  for (std::size_t i = 0; i < v.size(); ++i) e = std::max(e, std::hypot(v[i].x - ref[i].x, v[i].y - ref[i].y));
+  return e;
+}
+
+}  // namespace
+
+int main(int argc, char **argv) {
+  std::vector<std::string> states = {"flow-160k", "heap-small", "heap-156k", "pile-400"};
+  std::vector<double> relaxations = {1.0, 1.8}, errors = {0.3, 0.1, 0.01, 0.001};
+  int max_sweeps = 20000, every = 5;
+  try {
+    for (int a = 1; a < argc; ++a) {
+      const std::string arg = argv[a];
+      if (arg == "-h" || arg == "--help") {
+        std::cout << "usage: gasgrain_error_bound [--states LIST] [--relaxations LIST] [--errors LIST (g h)] "
+                     "[--max-sweeps N] [--check-every N]\n"
+                     "How far the contact error bounds the grain-velocity error on stored hard states (see the "
+                     "comment at the top of bench/error_bound.cpp and docs/STUDIES.md).\nStates: "
+                  << hardStateNames() << "\n";
+        return 0;
+      }
+      if (a + 1 >= argc) throw std::invalid_argument(fmt::format("{} needs a value", arg));
+      const std::string value = argv[++a];
+      const auto numbers = [&] {
+        std::vector<double> x;
+        for (const std::string &s : split(value)) x.push_back(std::stod(s));
+        if (x.empty()) throw std::invalid_argument(fmt::format("{} {}: no numbers", arg, value));
+        return x;
+      };
+      if (arg == "--states") states = split(value);
+      else if (arg == "--relaxations") relaxations = numbers();
+      else if (arg == "--errors") errors = numbers();
+      else if (arg == "--max-sweeps") max_sweeps = std::stoi(value);
+      else if (arg == "--check-every") every = std::stoi(value);
+      else throw std::invalid_argument(fmt::format("unknown option {} (--help lists them)", arg));
+    }
+    if (max_sweeps < 1 || every < 1) throw std::invalid_argument("--max-sweeps and --check-every must be >= 1");
+    for (double r : relaxations)
+      if (!(r > 0 && r < 2)) throw std::invalid_argument(fmt::format("relaxation {} outside (0, 2)", r));
+    std::sort(errors.begin(), errors.end(), std::greater<>());
+  } catch (const std::exception &e) {
+    std::cerr << "gasgrain_error_bound: " << e.what() << "\n";
+    return 2;
+  }
+  int failures = 0;
+  for (const std::string &name : states) {
+    const HardState *hs = findHardState(name);
+    if (!hs) {
+      std::cerr << fmt::format("gasgrain_error_bound: no state {} (states: {})\n", name, hardStateNames());
+      return 2;
+    }
+    Problem pb;
+    try {
+      pb = makeProblem(*hs);
+    } catch (const std::exception &e) {
+      std::cerr << "gasgrain_error_bound: " << e.what() << "\n";
+      ++failures;
+      continue;
+    }
+    const double gh = pb.gh;
+    std::cout << fmt::format("{}: {} grains, {} rows; reference contact error {:.2g} g h\n", name, pb.v_ref.size(),
+                             pb.rows.size(), pb.ref_error / gh);
+    for (double omega : relaxations) {
+      std::vector<ContactRow> rows = pb.rows;
+      std::vector<Vec2> v = pb.v_free;
+      for (const ContactRow &r : rows) applyImpulse(r, v.data(), pb.inv_m.data());
+      std::cout << fmt::format("  w = {}: from the warm start, contact error {:.3g} g h, velocity error {:.3g} g h\n",
+                               omega, contactError(rows, v).max_abs / gh, maxVelocityError(v, pb.v_ref) / gh);
+      std::size_t next = 0;
+      int sweep = 0;
+      for (sweep = 1; sweep <= max_sweeps && next < errors.size(); ++sweep) {
+        for (ContactRow &r : rows) solveRow(r, v.data(), pb.inv_m.data(), omega);
+        if (sweep % every) continue;
+        const double e = contactError(rows, v).max_abs / gh;
+        for (; next < errors.size() && e <= errors[next]; ++next) {
+          const double ve = maxVelocityError(v, pb.v_ref) / gh;
+          std::cout << fmt::format("    contact error <= {:<6g} g h at sweep {:>5}: {:.3g} g h; velocity error {:.3g} g h, "
+                                   "{:.1f}x the contact error\n",
+                                   errors[next], sweep, e, ve, ve / e);
+        }
+      }
+      if (next < errors.size())
+        std::cout << fmt::format("    {:g} g h not reached in {} sweeps\n", errors[next], max_sweeps);
+    }
+  }
+  return failures ? 1 : 0;
+}
