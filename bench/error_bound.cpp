@@ -117,15 +117,24 @@ int main(int argc, char **argv) {
       const std::string value = argv[++a];
       const auto numbers = [&] {
         std::vector<double> x;
-        for (const std::string &s : split(value)) x.push_back(std::stod(s));
+        for (const std::string &s : split(value)) {
+          std::size_t used = 0;
+          double d = 0;
+          try {
+            d = std::stod(s, &used);
+          } catch (const std::exception &) {
+          }
+          if (used != s.size() || !std::isfinite(d)) throw std::invalid_argument(fmt::format("{} {}: {} is not a number", arg, value, s));
+          x.push_back(d);
+        }
         if (x.empty()) throw std::invalid_argument(fmt::format("{} {}: no numbers", arg, value));
         return x;
       };
       if (arg == "--states") states = split(value);
       else if (arg == "--relaxations") relaxations = numbers();
       else if (arg == "--errors") errors = numbers();
-      else if (arg == "--max-sweeps") max_sweeps = std::stoi(value);
-      else if (arg == "--check-every") every = std::stoi(value);
+      else if (arg == "--max-sweeps") max_sweeps = static_cast<int>(numbers().front());
+      else if (arg == "--check-every") every = static_cast<int>(numbers().front());
       else throw std::invalid_argument(fmt::format("unknown option {} (--help lists them)", arg));
     }
     if (max_sweeps < 1 || every < 1) throw std::invalid_argument("--max-sweeps and --check-every must be >= 1");
