@@ -20,6 +20,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "bench/bench_args.hpp"
 #include "engine/world.hpp"
 #include "io/checkpoint.hpp"
 #include "io/scene_file.hpp"
@@ -31,13 +32,7 @@ namespace {
 
 using namespace gg;
 
-std::vector<std::string> split(const std::string &s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  for (std::string x; std::getline(in, x, ',');)
-    if (!x.empty()) out.push_back(x);
-  return out;
-}
+using bench::splitList;
 
 // A row's grains by identity (ids survive the reordering of the first step); a wall by its code.
 uint64_t pairKey(uint32_t id_i, int32_t j, const std::vector<uint32_t> &ids) {
@@ -117,7 +112,7 @@ int main(int argc, char **argv) {
       const std::string value = argv[++a];
       const auto numbers = [&] {
         std::vector<double> x;
-        for (const std::string &s : split(value)) {
+        for (const std::string &s : splitList(value)) {
           std::size_t used = 0;
           double d = 0;
           try {
@@ -130,7 +125,7 @@ int main(int argc, char **argv) {
         if (x.empty()) throw std::invalid_argument(fmt::format("{} {}: no numbers", arg, value));
         return x;
       };
-      if (arg == "--states") states = split(value);
+      if (arg == "--states") states = splitList(value);
       else if (arg == "--relaxations") relaxations = numbers();
       else if (arg == "--errors") errors = numbers();
       else if (arg == "--max-sweeps") max_sweeps = static_cast<int>(numbers().front());

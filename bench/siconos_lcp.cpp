@@ -32,6 +32,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_args.hpp"
 #include "bench/bench_common.hpp"
 #include "engine/world.hpp"
 #include "io/checkpoint.hpp"
@@ -60,13 +61,7 @@ namespace {
 
 using namespace gg;
 
-std::vector<std::string> split(const std::string &s) {
-  std::vector<std::string> out;
-  std::stringstream in(s);
-  for (std::string x; std::getline(in, x, ',');)
-    if (!x.empty()) out.push_back(x);
-  return out;
-}
+using bench::splitList;
 
 // v += M^-1 J^T p, the rows' impulses set to p (gauss_seidel.hpp's per-row update, in row order).
 void applyImpulses(std::vector<ContactRow> &rows, const std::vector<double> &p, const std::vector<double> &inv_m,
@@ -354,7 +349,7 @@ int main(int argc, char **argv) {
   std::ostringstream js;
   js << "{\"kind\": \"gasgrain-siconos-lcp\", \"repeat\": " << repeat << ", \"points\": [";
   bool first = true;
-  for (const std::string &name : split(states)) {
+  for (const std::string &name : splitList(states)) {
     const HardState *hs = findHardState(name);
     if (!hs) {
       std::cerr << "gasgrain_siconos: unknown state " << name << " (gasgrain state list)\n";
@@ -391,10 +386,10 @@ int main(int argc, char **argv) {
     std::vector<Point> pts;
     std::cerr << fmt::format("gasgrain_siconos: {}: the engine's solvers\n", name);
     pts.push_back(runEngine<NewtonSolver>(pb, "newton", 0.0, repeat));
-    for (const std::string &e : split(errors)) pts.push_back(runEngine<SequentialGS>(pb, "sequential", std::stod(e), repeat));
-    const std::vector<std::string> wanted = split(solvers);
+    for (const std::string &e : splitList(errors)) pts.push_back(runEngine<SequentialGS>(pb, "sequential", std::stod(e), repeat));
+    const std::vector<std::string> wanted = splitList(solvers);
     for (const SiconosSolver &s : kSiconos)
-      for (const std::string &t : split(tolerances)) {
+      for (const std::string &t : splitList(tolerances)) {
         if (std::find(wanted.begin(), wanted.end(), std::string(s.name).substr(8)) == wanted.end()) break;
         std::cerr << fmt::format("gasgrain_siconos: {}: {} to {}\n", name, s.name, t);
         const Point &p = pts.emplace_back(runSiconos(pb, s, std::stod(t), repeat));
