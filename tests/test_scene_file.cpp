@@ -634,8 +634,11 @@ TEST(SceneBuiltin, FlipScenesMatchThePaper) {
   EXPECT_EQ(s.gas.nodes_across, 40);
   EXPECT_GT(s.time.end, 0.0);
   EXPECT_EQ(s.output.snapshot_interval, 0.005);
-  // The small main study runs past the restitution series' 0.25 s.
+  // The small main study runs past the restitution series' 0.25 s, at the largest step measured to
+  // keep its statistics within the ensemble spread; the early scene at the paper's.
   EXPECT_GE(loadScene("flip-small-long").time.end, 0.25);
+  EXPECT_EQ(loadScene("flip-small-long").time.h, 4e-5);
+  EXPECT_EQ(s.time.h, 1e-5);
 }
 
 // A variant differs from its base scene only in the fields that make it a variant.
@@ -657,7 +660,9 @@ TEST(SceneBuiltin, VariantsDifferFromTheirBaseOnlyWhereIntended) {
       {"flip-small-long", "bands-small", [](Scene &s) {
          s.grains.packing_file = "@pack-small"; s.grains.density = 1050; s.grains.d_min = 126e-6;
          s.grains.d_max = 154e-6; s.grains.band_height = 0; s.output.colour_by = ColourBy::None; }},
-      {"flip-small-long", "flip-small", [](Scene &s) { s.time.end = 0.3; s.output.snapshot_times = {0.0, 0.02, 0.04, 0.06, 0.09, 0.125, 0.19, 0.25, 0.28}; }},
+      // flip-small's early series keeps h = 1e-5 s (its error there 0.65 %); the statistics to 0.3 s
+      // hold within the spread at 4e-5 s (docs/STUDIES.md)
+      {"flip-small-long", "flip-small", [](Scene &s) { s.time.end = 0.3; s.time.h = 4e-5; s.output.snapshot_times = {0.0, 0.02, 0.04, 0.06, 0.09, 0.125, 0.19, 0.25, 0.28}; }},
       {"pack-paper", "pack-small", [](Scene &s) { s.cell = {0.056, 0.068}; s.grains.count = 160000; }},
   };
   for (const Variant &v : variants) {
