@@ -17,13 +17,11 @@
 #include <iostream>
 #include <sstream>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 #include "bench/bench_args.hpp"
+#include "bench/reference_step.hpp"
 #include "engine/world.hpp"
-#include "io/checkpoint.hpp"
-#include "io/scene_file.hpp"
 #include "solvers/contact/contact_error.hpp"
 #include "solvers/contact/gauss_seidel.hpp"
 #include "tools/driver/hard_states.hpp"
@@ -34,12 +32,6 @@ using namespace gg;
 
 using bench::splitList;
 
-// A row's grains by identity (ids survive the reordering of the first step); a wall by its code.
-uint64_t pairKey(uint32_t id_i, int32_t j, const std::vector<uint32_t> &ids) {
-  const uint64_t b = j >= 0 ? ids[static_cast<std::size_t>(j)] : (uint64_t{1} << 31) + static_cast<uint64_t>(-j);
-  return (uint64_t{id_i} << 32) | b;
-}
-
 struct Problem {
   std::vector<ContactRow> rows;  // impulses: the warm start
   std::vector<Vec2> v_free, v_ref;
@@ -49,39 +41,17 @@ struct Problem {
 };
 
 Problem makeProblem(const HardState &hs) {
-  const StoredHardState st = storedHardState(hs, hardStatesDir());
-  if (!st.stored) throw std::runtime_error(fmt::format("state {} is not stored: `gasgrain state make {}`", hs.name, hs.name));
-  const Checkpoint c = readCheckpoint(st.file);
-  const Scene scene = parseScene(c.scene_toml, "stored state " + hs.name,
-                                 {"contacts.solver=newton", "contacts.tolerance=1e-13", "contacts.max_sweeps=10000",
-                                  "contacts.adaptive_relaxation=false", "contacts.active_set=false"});
-  World w = makeWorld(scene, Grains{});
-  restoreState(w, c);
-  // The warm start as stored, keyed by grain ids.
-  std::unordered_map<uint64_t, double> warm;
-  const WarmStart &ws = w.contacts.warm;
-  for (std::size_t i = 0; i + 1 < ws.start.size(); ++i)
-    for (uint32_t e = ws.start[i]; e < ws.start[i + 1]; ++e)
-      warm[pairKey(w.grains.id[i], ws.partner[e], w.grains.id)] = ws.p[e];
-  step(w);
-  if (!w.profile.contacts_converged)
+  bench::ReferenceStep r = bench::referenceStep(hs);
+  if (!r.converged)
     std::cerr << fmt::format("gasgrain_error_bound: {}: the reference Newton solve stopped on its cap\n", hs.name);
   Problem pb;
-  pb.rows = w.contacts.rows;
-  pb.v_ref = w.grains.v;
-  pb.inv_m = w.grains.inv_mass;
-  pb.gh = gravityStepVelocity(w.scene);
-  pb.ref_error = contactError(pb.rows, pb.v_ref).max_abs;
-  // v_free = v_ref - M^-1 J^T p_ref, then the warm start's impulses applied to it.
-  pb.v_free = pb.v_ref;
-  for (ContactRow r : pb.rows) {
-    r.p = -r.p;
-    applyImpulse(r, pb.v_free.data(), pb.inv_m.data());
-  }
-  for (ContactRow &r : pb.rows) {
-    const auto it = warm.find(pairKey(w.grains.id[static_cast<std::size_t>(r.i)], r.j, w.grains.id));
-    r.p = it == warm.end() ? 0.0 : it->second;
-  }
+  pb.ref_error = contactError(r.rows, r.v_ref).max_abs;
+  for (std::size_t k = 0; k < r.rows.size(); ++k) r.rows[k].p = r.warm[k];
+  pb.rows = std::move(r.rows);
+  pb.v_free = std::move(r.v_free);
+  pb.v_ref = std::move(r.v_ref);
+  pb.inv_m = std::move(r.inv_m);
+  pb.gh = r.gh;
   return pb;
 }
 

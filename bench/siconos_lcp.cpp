@@ -34,6 +34,7 @@
 
 #include "bench/bench_args.hpp"
 #include "bench/bench_common.hpp"
+#include "bench/reference_step.hpp"
 #include "engine/world.hpp"
 #include "io/checkpoint.hpp"
 #include "io/scene_file.hpp"
@@ -93,31 +94,19 @@ struct Problem {
 };
 
 Problem makeProblem(const HardState &hs) {
-  const StoredHardState st = storedHardState(hs, hardStatesDir());
-  if (!st.stored) throw std::runtime_error(fmt::format("state {} is not stored: `gasgrain state make {}`", hs.name, hs.name));
-  Checkpoint c = readCheckpoint(st.file);
-  const Scene scene = parseScene(c.scene_toml, "stored state " + hs.name,
-                                 {"contacts.solver=newton", "contacts.tolerance=1e-13", "contacts.max_sweeps=10000",
-                                  "contacts.adaptive_relaxation=false", "contacts.active_set=false"});
-  World w = makeWorld(scene, Grains{});
-  restoreState(w, c);
-  step(w);
+  bench::ReferenceStep r = bench::referenceStep(hs);
   // The reference's own error is printed with the table; one that stopped short of rounding is
   // still the best-converged solution here (its error shows how far the comparison can go).
-  if (!w.profile.contacts_converged)
+  if (!r.converged)
     std::cerr << fmt::format("gasgrain_siconos: {}: the reference Newton solve stopped on its cap\n", hs.name);
   Problem pb;
   pb.state = hs.name;
-  pb.rows = w.contacts.rows;
-  pb.v_ref = w.grains.v;
-  pb.inv_m = w.grains.inv_mass;
-  pb.gh = gravityStepVelocity(w.scene);
+  pb.rows = std::move(r.rows);
+  pb.v_free = std::move(r.v_free);
+  pb.v_ref = std::move(r.v_ref);
+  pb.inv_m = std::move(r.inv_m);
+  pb.gh = r.gh;
   const std::size_t n = pb.rows.size();
-  std::vector<double> minus_p(n);
-  for (std::size_t k = 0; k < n; ++k) minus_p[k] = -pb.rows[k].p;
-  pb.v_free = pb.v_ref;
-  std::vector<ContactRow> negated = pb.rows;
-  applyImpulses(negated, minus_p, pb.inv_m, pb.v_free);  // v_free = v_ref - M^-1 J^T p_ref
   pb.q.resize(n);
   for (std::size_t k = 0; k < n; ++k) pb.q[k] = normalVelocity(pb.rows[k], pb.v_free.data()) + pb.rows[k].bias;
   // W_kl = sum over the grains g shared by rows k and l of s_kg s_lg (n_k . n_l) / m_g
