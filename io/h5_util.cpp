@@ -2,6 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <limits>
+#include <type_traits>
+
 namespace gg::h5 {
 
 ErrorSilencer::ErrorSilencer() {
@@ -141,6 +144,56 @@ void writeDataset2D(hid_t loc, const std::string &name, std::span<const double> 
   if (d.size() != rows * cols) throw H5Failure(fmt::format("dataset {}: {} values for a {} x {} array", name, d.size(), rows, cols));
   const hsize_t dims[2] = {rows, cols};
   writeND(loc, name, d.data(), 2, dims);
+}
+
+template <class T>
+void writeVirtualDataset(hid_t loc, const std::string &name, const std::string &source, std::span<const VirtualPart> parts) {
+  hsize_t total = 0;
+  for (const VirtualPart &p : parts) total += p.count;
+  Handle space = check(H5Screate_simple(1, &total, nullptr), H5Sclose, "create a dataspace for " + name);
+  Handle dcpl = check(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "create the properties of " + name);
+  const T fill = std::numeric_limits<T>::has_quiet_NaN ? std::numeric_limits<T>::quiet_NaN()
+                 : std::is_signed_v<T>                   ? std::numeric_limits<T>::lowest()
+                                                         : std::numeric_limits<T>::max();
+  checkRc(H5Pset_fill_value(dcpl.get(), nativeType<T>(), &fill), "set the fill value of " + name);
+  hsize_t at = 0;
+  for (const VirtualPart &p : parts) {
+    if (p.count == 0) continue;  // an empty selection cannot be mapped
+    Handle src = check(H5Screate_simple(1, &p.count, nullptr), H5Sclose, "create a source dataspace for " + name);
+    checkRc(H5Sselect_hyperslab(space.get(), H5S_SELECT_SET, &at, nullptr, &p.count, nullptr), "select a part of " + name);
+    checkRc(H5Pset_virtual(dcpl.get(), space.get(), p.file.c_str(), source.c_str(), src.get()),
+            "map " + p.file + " into " + name);
+    at += p.count;
+  }
+  checkRc(H5Sselect_all(space.get()), "select all of " + name);
+  Handle dset = check(H5Dcreate2(loc, name.c_str(), nativeType<T>(), space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+                      H5Dclose, "create virtual dataset " + name);
+  dset.close("virtual dataset " + name);
+}
+template void writeVirtualDataset<double>(hid_t, const std::string &, const std::string &,
+                                                   std::span<const VirtualPart>);
+template void writeVirtualDataset<uint32_t>(hid_t, const std::string &, const std::string &,
+                                                   std::span<const VirtualPart>);
+template void writeVirtualDataset<int32_t>(hid_t, const std::string &, const std::string &,
+                                                   std::span<const VirtualPart>);
+
+std::vector<std::string> virtualSourceFiles(hid_t loc, const std::string &name) {
+  if (!exists(loc, name)) throw H5Failure("dataset '" + name + "' is missing");
+  Handle dset = check(H5Dopen2(loc, name.c_str(), H5P_DEFAULT), H5Dclose, "open dataset " + name);
+  Handle dcpl = check(H5Dget_create_plist(dset.get()), H5Pclose, "read the properties of " + name);
+  std::vector<std::string> files;
+  if (H5Pget_layout(dcpl.get()) != H5D_VIRTUAL) return files;
+  size_t n = 0;
+  checkRc(H5Pget_virtual_count(dcpl.get(), &n), "count the sources of " + name);
+  for (size_t k = 0; k < n; ++k) {
+    const ssize_t len = H5Pget_virtual_filename(dcpl.get(), k, nullptr, 0);
+    if (len < 0) throw H5Failure("cannot read a source file name of " + name);
+    std::string f(static_cast<std::size_t>(len) + 1, '\0');
+    H5Pget_virtual_filename(dcpl.get(), k, f.data(), f.size());
+    f.resize(static_cast<std::size_t>(len));
+    files.push_back(std::move(f));
+  }
+  return files;
 }
 
 std::vector<double> readDoubles(hid_t loc, const std::string &name) { return read1D<double>(loc, name, H5T_FLOAT); }

@@ -65,6 +65,19 @@ void writeDataset(hid_t loc, const std::string &name, std::span<const uint32_t> 
 void writeDataset(hid_t loc, const std::string &name, std::span<const int32_t> data);
 void writeDataset2D(hid_t loc, const std::string &name, std::span<const double> data, hsize_t rows, hsize_t cols);
 // Reads a 1-D dataset; throws when it is missing, not 1-D or of a different class.
+// One source of a 1-D virtual dataset: `count` elements of a dataset in `file`, a path relative to the virtual dataset's own file (HDF5 resolves it from that file's folder).
+struct VirtualPart {
+  std::string file;
+  hsize_t count = 0;
+};
+// A 1-D HDF5 virtual dataset of T (double, uint32_t, int32_t) over dataset `source` (its path in
+// each part's file) of `parts`, one after another; where
+// a source cannot be opened a reader gets the fill value (NaN, the largest uint32, the smallest int32).
+template <class T>
+void writeVirtualDataset(hid_t loc, const std::string &name, const std::string &source, std::span<const VirtualPart> parts);
+// The source files that dataset `name` maps, as stored (empty when it is an ordinary dataset).
+std::vector<std::string> virtualSourceFiles(hid_t loc, const std::string &name);
+
 std::vector<double> readDoubles(hid_t loc, const std::string &name);
 std::vector<int32_t> readInt32(hid_t loc, const std::string &name);
 std::vector<uint32_t> readUInt32(hid_t loc, const std::string &name);

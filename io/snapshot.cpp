@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <numeric>
 
+#include "core/columns.hpp"
 #include "io/atomic_file.hpp"
 #include "io/h5_util.hpp"
 
@@ -12,6 +13,7 @@ namespace gg {
 
 namespace {
 constexpr const char *kKind = "gasgrain-snapshot";
+constexpr const char *kPartKind = "gasgrain-snapshot-part";  // one rank's grains of a distributed snapshot
 
 std::string xmfName(const std::string &h5) { return h5.substr(0, h5.size() - 3) + ".xmf"; }
 
@@ -70,76 +72,151 @@ std::string xdmfDocument(const std::string &body) {
 }  // namespace
 
 std::string snapshotFileName(int index) { return fmt::format("snap_{:06d}.h5", index); }
+std::string snapshotPartName(int index, int rank) { return fmt::format("parts/snap_{:06d}.r{:05d}.h5", index, rank); }
 
-SnapshotRecord writeSnapshot(const std::filesystem::path &dir, int index, const World &w) {
-  const Grains &g = w.grains;
-  const std::size_t n = g.size();
+namespace {
+
+// Grains [0, n) of `g` in id order, column by column as the file stores them.
+struct GrainColumns {
+  std::vector<double> x, y, vx, vy, r;
+  std::vector<uint32_t> id;
+  std::vector<int32_t> label;
+};
+
+GrainColumns columnsById(const Grains &g, std::size_t n) {
   std::vector<uint32_t> order(n);
   std::iota(order.begin(), order.end(), 0u);
   std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return g.id[a] < g.id[b]; });
-  std::vector<double> x(n), y(n), vx(n), vy(n), r(n);
-  std::vector<uint32_t> id(n);
-  std::vector<int32_t> label(n);
+  GrainColumns c;
+  for (auto *v : {&c.x, &c.y, &c.vx, &c.vy, &c.r}) v->resize(n);
+  c.id.resize(n);
+  c.label.resize(n);
   for (std::size_t k = 0; k < n; ++k) {
     const uint32_t i = order[k];
-    x[k] = g.x[i].x;
-    y[k] = g.x[i].y;
-    vx[k] = g.v[i].x;
-    vy[k] = g.v[i].y;
-    r[k] = g.radius[i];
-    id[k] = g.id[i];
-    label[k] = g.label[i];
+    c.x[k] = g.x[i].x;
+    c.y[k] = g.x[i].y;
+    c.vx[k] = g.v[i].x;
+    c.vy[k] = g.v[i].y;
+    c.r[k] = g.radius[i];
+    c.id[k] = g.id[i];
+    c.label[k] = g.label[i];
   }
+  return c;
+}
+
+void writeRootAttributes(hid_t root, const World &w, const char *kind) {
+  h5::writeAttribute(root, "kind", std::string(kind));
+  h5::writeAttribute(root, "format_version", kSnapshotFormatVersion);
+  h5::writeAttribute(root, "t", w.t);
+  h5::writeAttribute(root, "step", static_cast<int64_t>(w.step));
+  h5::writeAttribute(root, "scene", w.scene.name);
+  h5::writeAttribute(root, "cell_width", w.scene.cell.width);
+  h5::writeAttribute(root, "cell_height", w.scene.cell.height);
+}
+
+void writeGrainColumns(hid_t group, const GrainColumns &c) {
+  h5::writeDataset(group, "x", c.x);
+  h5::writeDataset(group, "y", c.y);
+  h5::writeDataset(group, "vx", c.vx);
+  h5::writeDataset(group, "vy", c.vy);
+  h5::writeDataset(group, "r", c.r);
+  h5::writeDataset(group, "id", c.id);
+  h5::writeDataset(group, "label", c.label);
+}
+
+void writeFields(hid_t root, const GasPhase &gas) {
+  const GasGrid &grid = gas.grid();
+  const auto nx = static_cast<hsize_t>(grid.nx), ny = static_cast<hsize_t>(grid.ny);
+  h5::Handle fg = h5::createGroup(root, "fields");
+  h5::writeAttribute(fg.get(), "l", grid.l);
+  h5::writeAttribute(fg.get(), "width", grid.width);
+  h5::writeAttribute(fg.get(), "height", grid.height);
+  h5::writeDataset2D(fg.get(), "rho2", gas.rho2(), ny, nx);
+  h5::writeDataset2D(fg.get(), "p", gas.pressure(), ny, nx);
+  h5::writeDataset2D(fg.get(), "ux", gas.ux(), ny, nx);
+  h5::writeDataset2D(fg.get(), "uy", gas.uy(), ny, nx);
+  std::vector<double> cx(nx), cy(ny);
+  for (hsize_t i = 0; i < nx; ++i) cx[i] = (static_cast<double>(i) + 0.5) * grid.l;
+  for (hsize_t j = 0; j < ny; ++j) cy[j] = (static_cast<double>(j) + 0.5) * grid.l;
+  h5::writeDataset(fg.get(), "x", cx);
+  h5::writeDataset(fg.get(), "y", cy);
+  fg.close("group fields");
+}
+
+SnapshotRecord recordOf(int index, const World &w, std::size_t n_grains) {
   SnapshotRecord rec;
   rec.file = snapshotFileName(index);
   rec.t = w.t;
   rec.step = w.step;
-  rec.n_grains = n;
+  rec.n_grains = n_grains;
   rec.has_fields = w.gas != nullptr;
   if (rec.has_fields) rec.grid = w.gas->grid();
+  return rec;
+}
 
+// The snapshot file: root attributes, /grains (written by `grains`), and with gas the fields; then its .xmf.
+template <class WriteGrains>
+void writeSnapshotFile(const std::filesystem::path &dir, const SnapshotRecord &rec, const World &w, WriteGrains grains) {
   writeAtomically(dir / rec.file, [&](const std::filesystem::path &tmp) {
     h5::ErrorSilencer quiet;
     h5::Handle f = h5::createFile(tmp.string());
-    const hid_t root = f.get();
-    h5::writeAttribute(root, "kind", std::string(kKind));
-    h5::writeAttribute(root, "format_version", kSnapshotFormatVersion);
-    h5::writeAttribute(root, "t", w.t);
-    h5::writeAttribute(root, "step", static_cast<int64_t>(w.step));
-    h5::writeAttribute(root, "scene", w.scene.name);
-    h5::writeAttribute(root, "cell_width", w.scene.cell.width);
-    h5::writeAttribute(root, "cell_height", w.scene.cell.height);
-    h5::Handle gr = h5::createGroup(root, "grains");
-    h5::writeAttribute(gr.get(), "density", g.density);
-    h5::writeDataset(gr.get(), "x", x);
-    h5::writeDataset(gr.get(), "y", y);
-    h5::writeDataset(gr.get(), "vx", vx);
-    h5::writeDataset(gr.get(), "vy", vy);
-    h5::writeDataset(gr.get(), "r", r);
-    h5::writeDataset(gr.get(), "id", id);
-    h5::writeDataset(gr.get(), "label", label);
+    writeRootAttributes(f.get(), w, kKind);
+    h5::Handle gr = h5::createGroup(f.get(), "grains");
+    h5::writeAttribute(gr.get(), "density", w.grains.density);
+    grains(f.get(), gr.get());
     gr.close("group grains");
-    if (rec.has_fields) {
-      const GasGrid &grid = rec.grid;
-      const auto nx = static_cast<hsize_t>(grid.nx), ny = static_cast<hsize_t>(grid.ny);
-      h5::Handle fg = h5::createGroup(root, "fields");
-      h5::writeAttribute(fg.get(), "l", grid.l);
-      h5::writeAttribute(fg.get(), "width", grid.width);
-      h5::writeAttribute(fg.get(), "height", grid.height);
-      h5::writeDataset2D(fg.get(), "rho2", w.gas->rho2(), ny, nx);
-      h5::writeDataset2D(fg.get(), "p", w.gas->pressure(), ny, nx);
-      h5::writeDataset2D(fg.get(), "ux", w.gas->ux(), ny, nx);
-      h5::writeDataset2D(fg.get(), "uy", w.gas->uy(), ny, nx);
-      std::vector<double> cx(nx), cy(ny);
-      for (hsize_t i = 0; i < nx; ++i) cx[i] = (static_cast<double>(i) + 0.5) * grid.l;
-      for (hsize_t j = 0; j < ny; ++j) cy[j] = (static_cast<double>(j) + 0.5) * grid.l;
-      h5::writeDataset(fg.get(), "x", cx);
-      h5::writeDataset(fg.get(), "y", cy);
-      fg.close("group fields");
-    }
+    if (rec.has_fields) writeFields(f.get(), *w.gas);
     f.close("file " + tmp.string());
   });
   writeTextAtomically(dir / xmfName(rec.file), xdmfDocument(gridXml(rec, "    ")));
+}
+
+}  // namespace
+
+SnapshotRecord writeSnapshot(const std::filesystem::path &dir, int index, const World &w) {
+  const SnapshotRecord rec = recordOf(index, w, w.grains.size());
+  const GrainColumns c = columnsById(w.grains, w.grains.size());
+  writeSnapshotFile(dir, rec, w, [&](hid_t, hid_t gr) { writeGrainColumns(gr, c); });
+  return rec;
+}
+
+void writeSnapshotPart(const std::filesystem::path &dir, int index, int rank, const World &w, std::size_t n_owned) {
+  const std::filesystem::path file = dir / snapshotPartName(index, rank);
+  std::filesystem::create_directories(file.parent_path());
+  const GrainColumns c = columnsById(w.grains, n_owned);
+  writeAtomically(file, [&](const std::filesystem::path &tmp) {
+    h5::ErrorSilencer quiet;
+    h5::Handle f = h5::createFile(tmp.string());
+    writeRootAttributes(f.get(), w, kPartKind);
+    h5::writeAttribute(f.get(), "rank", static_cast<int64_t>(rank));
+    h5::Handle gr = h5::createGroup(f.get(), "grains");
+    writeGrainColumns(gr.get(), c);
+    gr.close("group grains");
+    f.close("file " + tmp.string());
+  });
+}
+
+SnapshotRecord writeSnapshotIndex(const std::filesystem::path &dir, int index, const World &w,
+                                  std::span<const uint64_t> part_sizes) {
+  std::vector<h5::VirtualPart> parts;
+  std::size_t total = 0;
+  for (std::size_t q = 0; q < part_sizes.size(); ++q) {
+    parts.push_back({snapshotPartName(index, static_cast<int>(q)), part_sizes[q]});
+    total += part_sizes[q];
+  }
+  const SnapshotRecord rec = recordOf(index, w, total);
+  writeSnapshotFile(dir, rec, w, [&](hid_t root, hid_t gr) {
+    h5::writeAttribute(root, "parts", static_cast<int64_t>(parts.size()));
+    for (const char *name : {"x", "y", "vx", "vy", "r"})
+      h5::writeVirtualDataset<double>(gr, name, std::string("/grains/") + name, parts);
+    h5::writeVirtualDataset<uint32_t>(gr, "id", "/grains/id", parts);
+    h5::writeVirtualDataset<int32_t>(gr, "label", "/grains/label", parts);
+  });
+  // A resume on fewer ranks leaves no part of an earlier run's snapshot of this number behind.
+  for (int q = static_cast<int>(part_sizes.size());; ++q) {
+    std::error_code ec;
+    if (!std::filesystem::remove(dir / snapshotPartName(index, q), ec)) break;
+  }
   return rec;
 }
 
@@ -169,9 +246,16 @@ Snapshot readSnapshot(const std::filesystem::path &file) {
     s.r = h5::readDoubles(gr.get(), "r");
     s.id = h5::readUInt32(gr.get(), "id");
     s.label = h5::readInt32(gr.get(), "label");
+    // A distributed snapshot's grains are virtual datasets over its parts: a part that is not there
+    // would read as fill values, so each must be.
+    for (const std::string &part : h5::virtualSourceFiles(gr.get(), "x")) {
+      const std::filesystem::path p = std::filesystem::path(part).is_absolute() ? std::filesystem::path(part) : file.parent_path() / part;
+      if (!std::filesystem::exists(p)) throw h5::H5Failure("part " + part + " of the grains is missing (copy snapshots/parts/ with the snapshots)");
+    }
     const std::size_t n = s.x.size();
     if (s.y.size() != n || s.vx.size() != n || s.vy.size() != n || s.r.size() != n || s.id.size() != n || s.label.size() != n)
       throw h5::H5Failure("grain arrays of different lengths");
+    if (!std::is_sorted(s.id.begin(), s.id.end())) sortColumnsByKey(s.id, s.x, s.y, s.vx, s.vy, s.r, s.label);  // the parts come rank after rank
     s.has_fields = h5::exists(root, "fields");
     if (s.has_fields) {
       h5::Handle fg = h5::openGroup(root, "fields");

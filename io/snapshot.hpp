@@ -28,6 +28,15 @@ struct SnapshotRecord {
 std::string snapshotFileName(int index);  // snap_NNNNNN.h5
 // Writes snapshot `index` of `w` into `dir` (an existing directory): the .h5 and its .xmf.
 SnapshotRecord writeSnapshot(const std::filesystem::path &dir, int index, const World &w);
+// A distributed run's snapshot `index`: every rank writes its own grains [0, n_owned) of `w`, in id
+// order, to dir/parts/snap_NNNNNN.rQQQQQ.h5 (snapshotPartName); then rank 0 writes dir/snap_NNNNNN.h5,
+// whose /grains datasets are HDF5 virtual datasets over the parts (rank after rank, part_sizes[q]
+// grains from rank q) and whose /fields are rank 0's whole grid. Any HDF5 reader reads it as one
+// file; the grains are then in id order within each part (readSnapshot sorts them).
+std::string snapshotPartName(int index, int rank);  // relative to the snapshot directory
+void writeSnapshotPart(const std::filesystem::path &dir, int index, int rank, const World &w, std::size_t n_owned);
+SnapshotRecord writeSnapshotIndex(const std::filesystem::path &dir, int index, const World &w,
+                                  std::span<const uint64_t> part_sizes);
 // Writes dir/series.xmf, a temporal collection of `records`.
 void writeSnapshotSeries(const std::filesystem::path &dir, std::span<const SnapshotRecord> records);
 
@@ -43,7 +52,7 @@ struct Snapshot {
   std::vector<double> node_x, node_y;          // node coordinates (m): nx and ny entries
   std::vector<double> rho2, p, ux, uy;         // (-), (Pa), (m/s), (m/s)
 };
-// Throws std::runtime_error naming the file and what is wrong.
+// Throws std::runtime_error naming the file and what is wrong (a missing part of a distributed one too).
 Snapshot readSnapshot(const std::filesystem::path &file);
 
 }  // namespace gg

@@ -19,6 +19,7 @@
 #include "engine/setup.hpp"
 #include "engine/world.hpp"
 #include "tests/test_support.hpp"
+#include "tools/analysis/snapshot_io.hpp"
 
 namespace gg {
 namespace {
@@ -129,6 +130,80 @@ TEST(Snapshot, RoundTripInIdOrder) {
   std::stringstream xml;
   xml << in.rdbuf();
   EXPECT_NE(xml.str().find("CollectionType=\"Temporal\""), std::string::npos);
+}
+
+// A distributed run's snapshot: two "ranks" write their grains (each array holding its own grains
+// first, then ghosts that must not be written), the index maps them; both readers see the
+// one-process snapshot of the same state, column for column and field for field, in id order.
+TEST(Snapshot, PartsReadAsTheOneProcessSnapshot) {
+  TempDir dir("snapshot-parts");
+  Scene scene = smallDryScene();
+  scene.gas.enabled = true;
+  World w = makeWorld(scene, generateGrains(scene));
+  for (int k = 0; k < 5; ++k) step(w);
+  const SnapshotRecord whole = writeSnapshot(dir.path, 0, w);
+  const std::size_t n = w.grains.size();
+  std::vector<uint64_t> sizes;
+  for (int q = 0; q < 2; ++q) {
+    // Rank q owns the grains on its side of the middle, stored in reverse id order; then all others as ghosts.
+    auto mine = [&](std::size_t k) { return (w.grains.x[k].x < 0.5 * scene.cell.width) == (q == 0); };
+    std::vector<uint32_t> order;
+    for (std::size_t k = n; k-- > 0;)
+      if (mine(k)) order.push_back(static_cast<uint32_t>(k));
+    sizes.push_back(order.size());
+    for (std::size_t k = n; k-- > 0;)
+      if (!mine(k)) order.push_back(static_cast<uint32_t>(k));
+    World rank;
+    rank.scene = w.scene;
+    rank.t = w.t;
+    rank.step = w.step;
+    rank.grains = w.grains;
+    rank.grains.permute(order);
+    writeSnapshotPart(dir.path, 1, q, rank, sizes.back());
+  }
+  ASSERT_GT(sizes[0], 0u);
+  ASSERT_GT(sizes[1], 0u);
+  const SnapshotRecord rec = writeSnapshotIndex(dir.path, 1, w, sizes);
+  EXPECT_EQ(rec.n_grains, n);
+  EXPECT_TRUE(fs::exists(dir.path / "parts" / "snap_000001.r00001.h5"));
+  const Snapshot a = readSnapshot(dir.path / whole.file), b = readSnapshot(dir.path / rec.file);
+  EXPECT_EQ(b.id, a.id);
+  EXPECT_EQ(b.x, a.x);
+  EXPECT_EQ(b.y, a.y);
+  EXPECT_EQ(b.vx, a.vx);
+  EXPECT_EQ(b.vy, a.vy);
+  EXPECT_EQ(b.r, a.r);
+  EXPECT_EQ(b.label, a.label);
+  ASSERT_TRUE(b.has_fields);
+  EXPECT_EQ(b.p, a.p);
+  EXPECT_EQ(b.rho2, a.rho2);
+  const analysis::Snapshot c = analysis::readSnapshot(dir.path / whole.file), d = analysis::readSnapshot(dir.path / rec.file);
+  EXPECT_EQ(d.grains.id, c.grains.id);
+  EXPECT_EQ(d.grains.x, c.grains.x);
+  EXPECT_EQ(d.grains.vy, c.grains.vy);
+  EXPECT_EQ(d.fields.p.v, c.fields.p.v);
+
+  // A part that is not there is an error naming it, not fill values.
+  fs::rename(dir.path / "parts" / "snap_000001.r00001.h5", dir.path / "elsewhere.h5");
+  for (auto read : {+[](const fs::path &f) { readSnapshot(f); }, +[](const fs::path &f) { analysis::readSnapshot(f); }}) {
+    try {
+      read(dir.path / rec.file);
+      ADD_FAILURE() << "a snapshot with a missing part was read";
+    } catch (const std::runtime_error &e) {
+      EXPECT_NE(std::string(e.what()).find("parts/snap_000001.r00001.h5"), std::string::npos) << e.what();
+    }
+  }
+  fs::rename(dir.path / "elsewhere.h5", dir.path / "parts" / "snap_000001.r00001.h5");
+
+  // The same snapshot number written again over fewer parts (a resume on fewer ranks) leaves none of the old behind.
+  const uint64_t one[] = {n};
+  World all;
+  all.scene = w.scene;
+  all.grains = w.grains;
+  writeSnapshotPart(dir.path, 1, 0, all, n);
+  writeSnapshotIndex(dir.path, 1, w, one);
+  EXPECT_FALSE(fs::exists(dir.path / "parts" / "snap_000001.r00001.h5"));
+  EXPECT_EQ(readSnapshot(dir.path / rec.file).id, a.id);
 }
 
 TEST(PngFrame, DiscCoverageMatchesArea) {

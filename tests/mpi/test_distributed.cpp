@@ -13,6 +13,7 @@
 #include "io/scene_file.hpp"
 #include "parallel/distributed_world.hpp"
 #include "io/run_dir.hpp"
+#include "io/snapshot.hpp"
 #include "tools/driver/distributed_run.hpp"
 #include "tools/driver/initial_grains.hpp"
 
@@ -218,6 +219,38 @@ TEST(Distributed, ResumeOnTheSameRanksIsBitIdentical) {
     EXPECT_EQ(slurp(full / "series.csv"), slurp(half / "series.csv"));
     std::filesystem::remove_all(base);
   }
+}
+
+// Snapshots without a gather: on more than one rank every rank writes its own grains as a part and
+// rank 0 the index over them; read back, every snapshot holds each grain id exactly once, inside the cell.
+TEST(Distributed, SnapshotsHoldEveryGrainOnceFromTheRanksParts) {
+  RankComm comm;
+  Case c = smallCase(true);
+  c.scene.output.snapshot_interval = 10 * c.scene.time.h;
+  c.scene.time.end = 30 * c.scene.time.h;
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("gasgrain-mpi-snapshots-" + std::to_string(static_cast<long>(comm.max(static_cast<double>(::getpid())))));
+  if (comm.rank() == 0) prepareRunDirectory(dir, true);
+  comm.barrier();
+  runDistributed(c.scene, c.grains, dir, comm, {});
+  bool ok = true;
+  if (comm.rank() == 0) {
+    int snapshots = 0;
+    for (int k = 0; std::filesystem::exists(dir / "snapshots" / snapshotFileName(k)); ++k, ++snapshots) {
+      const Snapshot snap = readSnapshot(dir / "snapshots" / snapshotFileName(k));
+      std::vector<uint32_t> expected(c.grains.size());
+      std::iota(expected.begin(), expected.end(), 0u);
+      EXPECT_EQ(snap.id, expected) << "snapshot " << k;
+      for (std::size_t i = 0; i < snap.x.size(); ++i)
+        ok = ok && snap.x[i] > 0 && snap.x[i] < c.scene.cell.width && snap.y[i] > 0 && snap.y[i] < c.scene.cell.height;
+      for (int q = 0; q < comm.size(); ++q)
+        EXPECT_EQ(std::filesystem::exists(dir / "snapshots" / snapshotPartName(k, q)), comm.size() > 1) << k << " " << q;
+    }
+    EXPECT_EQ(snapshots, 4);  // t = 0, 10, 20, 30 h
+    EXPECT_TRUE(ok) << "a grain outside the cell";
+    std::filesystem::remove_all(dir);
+  }
+  EXPECT_TRUE(everywhere(comm, !::testing::Test::HasFailure()));
 }
 
 }  // namespace

@@ -14,6 +14,8 @@
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
+#include "core/columns.hpp"
+
 namespace gg::analysis {
 namespace {
 
@@ -123,6 +125,25 @@ Field2D readField(const std::filesystem::path &file, hid_t group, const char *na
   return f;
 }
 
+// A distributed run's snapshot maps its grains from one part file per rank (HDF5 virtual datasets);
+// HDF5 reads a part that is not there as fill values, so every part must be.
+void checkVirtualSources(const std::filesystem::path &file, hid_t group, const char *name) {
+  H5Handle d(H5Dopen2(group, name, H5P_DEFAULT), H5Dclose);
+  H5Handle dcpl(d.ok() ? H5Dget_create_plist(d.get()) : -1, H5Pclose);
+  if (!dcpl.ok() || H5Pget_layout(dcpl.get()) != H5D_VIRTUAL) return;
+  size_t count = 0;
+  H5Pget_virtual_count(dcpl.get(), &count);
+  for (size_t k = 0; k < count; ++k) {
+    const ssize_t len = H5Pget_virtual_filename(dcpl.get(), k, nullptr, 0);
+    std::string part(std::size_t(std::max<ssize_t>(len, 0)) + 1, '\0');
+    if (len > 0) H5Pget_virtual_filename(dcpl.get(), k, part.data(), part.size());
+    part.resize(std::size_t(std::max<ssize_t>(len, 0)));
+    const std::filesystem::path p = std::filesystem::path(part).is_absolute() ? std::filesystem::path(part) : file.parent_path() / part;
+    if (!std::filesystem::exists(p))
+      fail(file, fmt::format("part {} of the grains is missing (copy snapshots/parts/ with the snapshots)", part));
+  }
+}
+
 }  // namespace
 
 SnapshotHeader readSnapshotHeader(const std::filesystem::path &file) {
@@ -180,6 +201,8 @@ Snapshot readSnapshot(const std::filesystem::path &file, bool read_fields) {
   }
   if (gr.vx.size() != n || gr.vy.size() != n || gr.label.size() != n || gr.id.size() != n)
     fail(file, "/grains: datasets differ in length");
+  checkVirtualSources(file, g.get(), "x");
+  if (!std::is_sorted(gr.id.begin(), gr.id.end())) sortColumnsByKey(gr.id, gr.x, gr.y, gr.vx, gr.vy, gr.r, gr.label);  // a distributed run's parts, rank after rank
 
   if (read_fields && linkExists(f.get(), "fields")) {
     H5Handle fg(H5Gopen2(f.get(), "fields", H5P_DEFAULT), H5Gclose);

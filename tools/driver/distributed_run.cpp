@@ -31,6 +31,19 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// Collective: runs `write` on every rank and throws on every rank when it failed on any (with the
+// rank's own message where it failed there, `elsewhere` on the others).
+template <class Write>
+void onEveryRank(const RankComm &comm, const char *elsewhere, Write write) {
+  std::string error;
+  try {
+    write();
+  } catch (const std::exception &e) {
+    error = e.what();
+  }
+  if (comm.max(error.empty() ? 0.0 : 1.0) != 0.0) throw std::runtime_error(error.empty() ? elsewhere : error);
+}
+
 std::filesystem::path rankPrevFile(const std::filesystem::path &run_dir, int rank) {
   return run_dir / "checkpoints" / fmt::format("rank-{}.prev", rank);
 }
@@ -80,7 +93,9 @@ class RankZeroOutputs {
     const bool frame = plan_.framesOn() && (plan_.frameDue(s) || last) && frame_step_ != s;
     snapshot_step_ = snap ? s : snapshot_step_;
     frame_step_ = frame ? s : frame_step_;
-    if (!snap && !frame) return;
+    if (snap && dw_.comm.size() > 1) writeSnapshotParts(s);
+    const bool gathered_snap = snap && dw_.comm.size() == 1;
+    if (!gathered_snap && !frame) return;
     Grains all = gatherGrains(dw_);
     if (!root_) return;
     World view;
@@ -94,12 +109,9 @@ class RankZeroOutputs {
       DistributedWorld &to;
       ~GiveBack() { to.w.gas = std::move(from.gas); }
     } give_back{view, dw_};
-    if (snap && st_.snapshot_step != s) {
-      st_.snapshots.push_back(writeSnapshot(paths_.snapshots(), static_cast<int>(st_.snapshots.size()), view));
-      writeSnapshotSeries(paths_.snapshots(), st_.snapshots);
-      st_.snapshot_step = s;
-    }
+    if (gathered_snap && st_.snapshot_step != s) recordSnapshot(writeSnapshot(paths_.snapshots(), nextSnapshot(), view));
     if (frame && st_.frame_step != s) {
+      // Frames still gather every grain on rank 0 (the renderer needs them all in one place).
       writePng(paths_.frame(st_.frames++), renderGrains(view.grains, view.scene.cell, view.scene.output.frame_width,
                                                          view.scene.output.colour_by));
       st_.frame_step = s;
@@ -110,6 +122,25 @@ class RankZeroOutputs {
   void resumeAt(int64_t step) { series_step_ = snapshot_step_ = frame_step_ = step; }
 
  private:
+  int nextSnapshot() const { return static_cast<int>(st_.snapshots.size()); }
+  void recordSnapshot(SnapshotRecord rec) {
+    st_.snapshots.push_back(std::move(rec));
+    writeSnapshotSeries(paths_.snapshots(), st_.snapshots);
+    st_.snapshot_step = dw_.w.step;
+  }
+
+  // Collective: no grain travels; every rank writes its part, rank 0 the index over them. Only rank
+  // 0 knows the snapshot's number (and whether a resumed run has written this step already).
+  void writeSnapshotParts(int64_t s) {
+    const double index = dw_.comm.max(root_ && st_.snapshot_step != s ? static_cast<double>(nextSnapshot()) : -1.0);
+    if (index < 0) return;
+    onEveryRank(dw_.comm, "snapshot: another rank's part was not written",
+                [&] { writeSnapshotPart(paths_.snapshots(), static_cast<int>(index), dw_.comm.rank(), dw_.w, dw_.n_owned); });
+    const uint64_t mine = dw_.n_owned;
+    const std::vector<uint64_t> sizes = dw_.comm.gather<uint64_t>(std::span(&mine, 1));
+    if (root_) recordSnapshot(writeSnapshotIndex(paths_.snapshots(), static_cast<int>(index), dw_.w, sizes));
+  }
+
   DistributedWorld &dw_;
   RunPaths paths_;
   OutputPlan plan_;
@@ -122,8 +153,7 @@ class RankZeroOutputs {
 // Collective: every rank writes its file, then rank 0 the index that names the set's step.
 void writeRankCheckpoints(DistributedWorld &dw, const std::filesystem::path &dir, const RankZeroOutputs &out) {
   const int q = dw.comm.rank();
-  std::string error;
-  try {
+  onEveryRank(dw.comm, "checkpoint: another rank's file was not written", [&] {
     WarmStart live = std::move(dw.w.contacts.warm);
     dw.w.contacts.warm = localWarm(dw);
     struct Restore {
@@ -133,11 +163,7 @@ void writeRankCheckpoints(DistributedWorld &dw, const std::filesystem::path &dir
     } restore{dw, live};
     const DriverState none;
     writeCheckpoint(rankCheckpointFile(dir, q), rankPrevFile(dir, q), dw.w, q == 0 ? out.state() : none, out.seriesBytes());
-  } catch (const std::exception &e) {
-    error = e.what();
-  }
-  if (dw.comm.max(error.empty() ? 0.0 : 1.0) != 0.0)
-    throw std::runtime_error(error.empty() ? "checkpoint: another rank's file was not written" : error);
+  });
   std::vector<double> owned = dw.comm.gather<double>(std::vector<double>{static_cast<double>(dw.n_owned)});
   if (q != 0) return;
   Json j = Json::object();

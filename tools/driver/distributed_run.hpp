@@ -1,8 +1,9 @@
 #pragma once
 // `mpirun -np N gasgrain run SCENE --out DIR` (N > 1): the run loop of a distributed run. Every rank
 // steps its share (parallel/distributed_world.hpp); rank 0 writes the same outputs as a one-process
-// run (scene.toml, series.csv, snapshots with all grains in id order, frames) and the progress and
-// summary lines.
+// run (scene.toml, series.csv, frames from the gathered grains) and the progress and summary lines.
+// Snapshots: every rank writes its own grains as a part, rank 0 the snapshot file that maps them
+// (io/snapshot.hpp), so no snapshot gathers the grains.
 //
 // Checkpoints: every rank writes its own state, DIR/checkpoints/rank-R.bin (the one-process format
 // of io/checkpoint.hpp, of the rank's World with its ghosts, the previous one kept as rank-R.prev),
