@@ -133,7 +133,7 @@ TEST(Snapshot, RoundTripInIdOrder) {
 }
 
 // A distributed run's snapshot: two "ranks" write their grains (each array holding its own grains
-// first, then ghosts that must not be written), the index maps them; both readers see the
+// first, then ghosts that must not be written) and a third none, the index maps them; both readers see the
 // one-process snapshot of the same state, column for column and field for field, in id order.
 TEST(Snapshot, PartsReadAsTheOneProcessSnapshot) {
   TempDir dir("snapshot-parts");
@@ -163,6 +163,12 @@ TEST(Snapshot, PartsReadAsTheOneProcessSnapshot) {
   }
   ASSERT_GT(sizes[0], 0u);
   ASSERT_GT(sizes[1], 0u);
+  {  // a third rank that owns no grain at the moment: an empty part, mapped by nothing
+    World none;
+    none.scene = w.scene;
+    writeSnapshotPart(dir.path, 1, 2, none, 0);
+    sizes.push_back(0);
+  }
   const SnapshotRecord rec = writeSnapshotIndex(dir.path, 1, w, sizes);
   EXPECT_EQ(rec.n_grains, n);
   EXPECT_TRUE(fs::exists(dir.path / "parts" / "snap_000001.r00001.h5"));
@@ -203,6 +209,7 @@ TEST(Snapshot, PartsReadAsTheOneProcessSnapshot) {
   writeSnapshotPart(dir.path, 1, 0, all, n);
   writeSnapshotIndex(dir.path, 1, w, one);
   EXPECT_FALSE(fs::exists(dir.path / "parts" / "snap_000001.r00001.h5"));
+  EXPECT_FALSE(fs::exists(dir.path / "parts" / "snap_000001.r00002.h5"));
   EXPECT_EQ(readSnapshot(dir.path / rec.file).id, a.id);
 }
 
