@@ -332,7 +332,13 @@ void stepDistributed(DistributedWorld &dw) {
     });
   }
   if (w.gas) {
-    timeStage(prof, Stage::Smooth, [&] { w.gas->smooth(g, [&](std::span<double> v) { dw.comm.sum(v); }); });
+    timeStage(prof, Stage::Smooth, [&] {
+      const GasGrid &grid = w.gas->grid();
+      w.gas->smooth(g, [&](std::span<double> v) {
+        if (v.size() == 4 * static_cast<std::size_t>(grid.nx) * grid.ny) sumNodeColumns(dw.comm, v, grid.nx, grid.ny, 4);
+        else dw.comm.sum(v);  // the diameter moments
+      });
+    });
     timeStage(prof, Stage::Pressure, [&] {
       const PressureSolveStatus st = w.gas->solvePressure(ctx.h);
       prof.pressure_iterations = st.iterations;
@@ -416,6 +422,72 @@ Observables observeDistributed(const DistributedWorld &dw) {
     o.pressure_iters = w.profile.pressure_iterations;
   }
   return o;
+}
+
+void sumNodeColumns(const RankComm &comm, std::span<double> values, int nx, int ny, int rec) {
+  const int R = comm.size(), q = comm.rank();
+  if (R == 1) return;
+  const std::size_t row = static_cast<std::size_t>(nx) * rec;
+  auto at = [&](int j, int i) { return static_cast<std::size_t>(j) * row + static_cast<std::size_t>(i) * rec; };
+  // This rank's band: the first and last column holding a value other than zero.
+  int lo = nx, hi = -1;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i)
+      for (int c = 0; c < rec; ++c)
+        if (values[at(j, i) + c] != 0.0) {
+          lo = std::min(lo, i);
+          hi = std::max(hi, i);
+        }
+  std::vector<double> band(2 * static_cast<std::size_t>(R), 0.0);
+  band[2 * q] = lo;
+  band[2 * q + 1] = hi;
+  comm.sum(band);  // small integers: exact
+  std::vector<int> b_lo(R), b_hi(R);
+  for (int r = 0; r < R; ++r) {
+    b_lo[r] = static_cast<int>(band[2 * r]);
+    b_hi[r] = static_cast<int>(band[2 * r + 1]);
+  }
+  // Rank r adds up columns [own[r], own[r + 1]): from the start of its band (the grid's first
+  // column for rank 0). Its contributors must be r - 1 and r alone.
+  std::vector<int> own(R + 1);
+  own[0] = 0;
+  own[R] = nx;
+  bool neighbours_only = true;
+  int reach_before = -1;  // the largest column reached by the ranks before r - 1
+  for (int r = 0; r < R; ++r) {
+    neighbours_only &= b_lo[r] <= b_hi[r] && (r == 0 || b_lo[r] >= b_lo[r - 1]) && reach_before < b_lo[r];
+    if (r > 0) own[r] = b_lo[r];
+    if (r >= 1) reach_before = std::max(reach_before, b_hi[r - 1]);
+  }
+  if (!neighbours_only) {
+    comm.sum(values);
+    return;
+  }
+  // My share of the right neighbour's columns goes to it; the left neighbour's share of mine comes.
+  auto pack = [&](int c0, int c1) {
+    std::vector<double> out;
+    out.reserve(static_cast<std::size_t>(std::max(0, c1 - c0)) * ny * rec);
+    for (int j = 0; j < ny; ++j)
+      for (int i = c0; i < c1; ++i) out.insert(out.end(), values.begin() + at(j, i), values.begin() + at(j, i) + rec);
+    return out;
+  };
+  const int send_end = q + 1 < R ? std::min(b_hi[q] + 1, own[q + 2]) : 0;
+  const std::vector<double> send = q + 1 < R && send_end > own[q + 1] ? pack(own[q + 1], send_end) : std::vector<double>{};
+  const int recv_end = q > 0 ? std::min(b_hi[q - 1] + 1, own[q + 1]) : 0;
+  const std::vector<double> got = comm.exchange<double>(q + 1 < R ? q + 1 : -1, send, q > 0 ? q - 1 : -1, 71);
+  if (q > 0 && recv_end > own[q]) {
+    std::size_t k = 0;
+    for (int j = 0; j < ny; ++j)
+      for (int i = own[q]; i < recv_end; ++i)
+        for (int c = 0; c < rec; ++c, ++k) values[at(j, i) + c] = got[k] + values[at(j, i) + c];  // rank order
+  }
+  // Every rank's columns to every rank.
+  const std::vector<double> all = comm.allGather<double>(pack(own[q], own[q + 1]));
+  std::size_t k = 0;
+  for (int r = 0; r < R; ++r)
+    for (int j = 0; j < ny; ++j)
+      for (int i = own[r]; i < own[r + 1]; ++i)
+        for (int c = 0; c < rec; ++c, ++k) values[at(j, i) + c] = all[k];
 }
 
 Grains gatherGrains(const DistributedWorld &dw) {

@@ -79,6 +79,13 @@ WarmStart warmStartFromIds(const Grains &g, std::span<const IdImpulse> warm, uin
 // The impulses of a warm start by grain id (pairs once, each as stored).
 std::vector<IdImpulse> warmById(const Grains &g, const WarmStart &ws);
 void stepDistributed(DistributedWorld &dw);
+// The smoothing's node sums over the ranks: `values` holds [ny][nx] records of `rec` doubles. A
+// rank's grains reach a band of node columns, which overlaps its neighbours' bands only near the
+// borders; so each column is added up on the rank whose band begins it (the left neighbour's share
+// of it sent there), and then every rank receives every column. The same bits as RankComm::sum (a
+// sum in rank order where the other ranks add zeros), with about half of its traffic; where bands of
+// ranks that are not neighbours overlap, or a rank reaches no column, it is RankComm::sum.
+void sumNodeColumns(const RankComm &comm, std::span<double> values, int nx, int ny, int rec);
 // The observables of the whole state, the same on every rank (sums in rank order). rel_l2 of the
 // contact error is not evaluated (-1): the free velocities of a ghost need the other rank's rows.
 Observables observeDistributed(const DistributedWorld &dw);

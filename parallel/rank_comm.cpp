@@ -119,6 +119,21 @@ std::vector<std::byte> RankComm::gatherBytes(std::span<const std::byte> send) co
   return all;
 }
 
+std::vector<std::byte> RankComm::allGatherBytes(std::span<const std::byte> send) const {
+  const int n = static_cast<int>(send.size());
+  std::vector<int> counts(size_), displs(size_);
+  MPI_Allgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, MPI_COMM_WORLD);
+  int64_t at = 0;
+  for (int r = 0; r < size_; ++r) {
+    displs[r] = static_cast<int>(at);
+    at += counts[r];
+  }
+  if (at > INT32_MAX) throw std::runtime_error("rank all-gather: over 2 GiB");
+  std::vector<std::byte> all(static_cast<std::size_t>(at));
+  MPI_Allgatherv(send.data(), n, MPI_BYTE, all.data(), counts.data(), displs.data(), MPI_BYTE, MPI_COMM_WORLD);
+  return all;
+}
+
 void RankComm::barrier() const { MPI_Barrier(MPI_COMM_WORLD); }
 
 void RankComm::abort(int code) const {

@@ -56,6 +56,15 @@ class RankComm {
     if (!out.empty()) std::memcpy(out.data(), got.data(), out.size() * sizeof(T));
     return out;
   }
+  // Every rank's records on every rank, in rank order (counts may differ between ranks).
+  template <class T>
+  std::vector<T> allGather(std::span<const T> send) const {
+    static_assert(std::is_trivially_copyable_v<T>);
+    std::vector<std::byte> got = allGatherBytes(std::as_bytes(send));
+    std::vector<T> out(got.size() / sizeof(T));
+    if (!out.empty()) std::memcpy(out.data(), got.data(), out.size() * sizeof(T));
+    return out;
+  }
   void barrier() const;
   // Ends every rank of the run (MPI_Abort): for a failure on one rank that the others, waiting in
   // an exchange, cannot see.
@@ -68,6 +77,7 @@ class RankComm {
  private:
   std::vector<std::byte> exchangeBytes(int to, std::span<const std::byte> send, int from, int tag) const;
   std::vector<std::byte> gatherBytes(std::span<const std::byte> send) const;
+  std::vector<std::byte> allGatherBytes(std::span<const std::byte> send) const;
   int rank_ = 0, size_ = 1;
   mutable uint64_t messages_ = 0, bytes_ = 0;
 };

@@ -65,6 +65,31 @@ TEST(Distributed, SumsAddInRankOrderOnBothPaths) {
   }
 }
 
+// The smoothing's node sums added column band by column band are RankComm::sum's bits: bands that
+// overlap the neighbours' (the strips' case), every rank over the whole grid and a rank with no
+// band (both RankComm::sum itself).
+TEST(Distributed, NodeColumnSumsAreTheRankOrderSums) {
+  RankComm comm;
+  const int nx = 41, ny = 7, rec = 4, R = comm.size(), q = comm.rank();
+  auto value = [](int r, std::size_t k) { return std::sin(1000.0 * r + 0.37 * static_cast<double>(k)) * std::pow(10.0, int(k % 7) - 3); };
+  for (int layout = 0; layout < 3; ++layout) {
+    const int lo = layout == 0 ? std::max(0, q * nx / R - 1) : 0;
+    const int hi = layout == 0 ? std::min(nx - 1, (q + 1) * nx / R) : nx - 1;
+    const bool empty = layout == 2 && R > 1 && q == 1;
+    std::vector<double> v(static_cast<std::size_t>(nx) * ny * rec, 0.0);
+    for (int j = 0; j < ny; ++j)
+      for (int i = lo; i <= hi && !empty; ++i)
+        for (int c = 0; c < rec; ++c) {
+          const std::size_t k = (static_cast<std::size_t>(j) * nx + i) * rec + c;
+          v[k] = value(q, k);
+        }
+    std::vector<double> expected = v;
+    comm.sum(expected);
+    sumNodeColumns(comm, v, nx, ny, rec);
+    EXPECT_TRUE(everywhere(comm, v == expected)) << "layout " << layout;
+  }
+}
+
 TEST(Distributed, EveryGrainIsOnExactlyOneRankInItsStrip) {
   RankComm comm;
   Case c = smallCase(false);
