@@ -47,27 +47,46 @@ float coverage(int ix, int iy, double cx, double cy, double R) {
 }
 }  // namespace
 
-Image renderGrains(const Grains &g, const CellBox &box, int width, ColourBy colour_by) {
+int frameHeight(const CellBox &box, int width) {
   if (width < 1) throw std::runtime_error("frame width must be at least 1 pixel");
-  Image img;
-  img.width = width;
-  img.height = std::max(1, static_cast<int>(std::lround(width * box.height / box.width)));
-  const double sx = img.width / box.width, sy = img.height / box.height;  // px per m
-  std::vector<float> buf(static_cast<std::size_t>(img.width) * img.height * 3, 1.f);
-  double vmax = 0;
-  if (colour_by == ColourBy::Velocity)
-    for (const Vec2 &v : g.v) vmax = std::max(vmax, norm(v));
+  return std::max(1, static_cast<int>(std::lround(width * box.height / box.width)));
+}
 
-  for (std::size_t i = 0; i < g.size(); ++i) {
+double largestSpeed(const Grains &g, std::size_t n) {
+  double vmax = 0;
+  for (std::size_t i = 0; i < n; ++i) vmax = std::max(vmax, norm(g.v[i]));
+  return vmax;
+}
+
+FrameLayer renderLayer(const Grains &g, std::span<const uint32_t> order, const CellBox &box, int width,
+                       ColourBy colour_by, double vmax) {
+  FrameLayer L;
+  L.width = width;
+  L.height = frameHeight(box, width);
+  const double sx = L.width / box.width, sy = L.height / box.height;  // px per m
+  // The columns the grains reach, so that a rank's layer holds its strip's columns only.
+  L.x0 = L.width;
+  L.x1 = 0;
+  for (uint32_t i : order) {
+    const double cx = g.x[i].x * sx, R = std::max(g.radius[i] * 0.5 * (sx + sy), 0.5);
+    L.x0 = std::min(L.x0, std::max(0, static_cast<int>(std::floor(cx - R))));
+    L.x1 = std::max(L.x1, std::min(L.width, static_cast<int>(std::ceil(cx + R)) + 1));
+  }
+  if (L.x0 >= L.x1) L.x0 = L.x1 = 0;
+  const int cols = L.x1 - L.x0;
+  L.c.assign(static_cast<std::size_t>(cols) * L.height * 3, 0.f);
+  L.t.assign(static_cast<std::size_t>(cols) * L.height, 1.f);
+  for (uint32_t i : order) {
     Rgb col = kBlack;
     if (colour_by == ColourBy::Label && g.label[i] >= 0) col = scaled(kPalette[g.label[i] % 8]);
     if (colour_by == ColourBy::Velocity) col = viridis(vmax > 0 ? norm(g.v[i]) / vmax : 0.0);
     const double cx = g.x[i].x * sx, cy = (box.height - g.x[i].y) * sy;
     const double R = g.radius[i] * 0.5 * (sx + sy);
     auto blend = [&](int ix, int iy, float a) {
-      if (a <= 0.f || ix < 0 || iy < 0 || ix >= img.width || iy >= img.height) return;
-      float *p = &buf[(static_cast<std::size_t>(iy) * img.width + ix) * 3];
-      for (int ch = 0; ch < 3; ++ch) p[ch] = p[ch] * (1.f - a) + col[ch] * a;
+      if (a <= 0.f || ix < L.x0 || iy < 0 || ix >= L.x1 || iy >= L.height) return;
+      const std::size_t k = static_cast<std::size_t>(iy) * cols + (ix - L.x0);
+      for (int ch = 0; ch < 3; ++ch) L.c[3 * k + ch] = L.c[3 * k + ch] * (1.f - a) + col[ch] * a;
+      L.t[k] *= 1.f - a;
     };
     if (R < 0.5) {  // below a pixel: deposit its area where its centre is
       blend(static_cast<int>(std::floor(cx)), static_cast<int>(std::floor(cy)), static_cast<float>(std::numbers::pi * R * R));
@@ -75,13 +94,52 @@ Image renderGrains(const Grains &g, const CellBox &box, int width, ColourBy colo
     }
     const int x0 = static_cast<int>(std::floor(cx - R)), x1 = static_cast<int>(std::ceil(cx + R));
     const int y0 = static_cast<int>(std::floor(cy - R)), y1 = static_cast<int>(std::ceil(cy + R));
-    for (int iy = std::max(0, y0); iy <= std::min(img.height - 1, y1); ++iy)
-      for (int ix = std::max(0, x0); ix <= std::min(img.width - 1, x1); ++ix) blend(ix, iy, coverage(ix, iy, cx, cy, R));
+    for (int iy = std::max(0, y0); iy <= std::min(L.height - 1, y1); ++iy)
+      for (int ix = std::max(L.x0, x0); ix <= std::min(L.x1 - 1, x1); ++ix) blend(ix, iy, coverage(ix, iy, cx, cy, R));
   }
-  img.rgb.resize(buf.size());
-  for (std::size_t k = 0; k < buf.size(); ++k)
-    img.rgb[k] = static_cast<uint8_t>(std::lround(std::clamp(buf[k], 0.f, 1.f) * 255.f));
+  return L;
+}
+
+FrameLayer emptyLayer(const CellBox &box, int width) {
+  FrameLayer L;
+  L.width = width;
+  L.height = frameHeight(box, width);
+  L.x0 = 0;
+  L.x1 = width;
+  L.c.assign(static_cast<std::size_t>(width) * L.height * 3, 0.f);
+  L.t.assign(static_cast<std::size_t>(width) * L.height, 1.f);
+  return L;
+}
+
+void drawOver(FrameLayer &below, const FrameLayer &top) {
+  if (top.width != below.width || top.height != below.height || top.x0 < below.x0 || top.x1 > below.x1)
+    throw std::runtime_error("frame layers of different shapes");
+  const int cb = below.x1 - below.x0, ct = top.x1 - top.x0;
+  for (int iy = 0; iy < top.height; ++iy)
+    for (int ix = top.x0; ix < top.x1; ++ix) {
+      const std::size_t kb = static_cast<std::size_t>(iy) * cb + (ix - below.x0), kt = static_cast<std::size_t>(iy) * ct + (ix - top.x0);
+      for (int ch = 0; ch < 3; ++ch) below.c[3 * kb + ch] = below.c[3 * kb + ch] * top.t[kt] + top.c[3 * kt + ch];
+      below.t[kb] *= top.t[kt];
+    }
+}
+
+Image onWhite(const FrameLayer &L) {
+  if (L.x0 != 0 || L.x1 != L.width) throw std::runtime_error("a frame needs a layer of every column");
+  Image img;
+  img.width = L.width;
+  img.height = L.height;
+  img.rgb.resize(L.c.size());
+  for (std::size_t k = 0; k < L.c.size(); ++k)
+    img.rgb[k] = static_cast<uint8_t>(std::lround(std::clamp(L.t[k / 3] + L.c[k], 0.f, 1.f) * 255.f));
   return img;
+}
+
+Image renderGrains(const Grains &g, const CellBox &box, int width, ColourBy colour_by) {
+  std::vector<uint32_t> order(g.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
+  FrameLayer all = emptyLayer(box, width);
+  drawOver(all, renderLayer(g, order, box, width, colour_by, largestSpeed(g, g.size())));
+  return onWhite(all);
 }
 
 void writePng(const std::filesystem::path &path, const Image &img) {

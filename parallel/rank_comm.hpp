@@ -42,28 +42,19 @@ class RankComm {
   template <class T>
   std::vector<T> exchange(int to, std::span<const T> send, int from, int tag) const {
     static_assert(std::is_trivially_copyable_v<T>);
-    std::vector<std::byte> got = exchangeBytes(to, std::as_bytes(send), from, tag);
-    std::vector<T> out(got.size() / sizeof(T));
-    if (!out.empty()) std::memcpy(out.data(), got.data(), out.size() * sizeof(T));
-    return out;
+    return fromBytes<T>(exchangeBytes(to, std::as_bytes(send), from, tag));
   }
   // Every rank's records on rank 0, in rank order (the other ranks get an empty vector).
   template <class T>
   std::vector<T> gather(std::span<const T> send) const {
     static_assert(std::is_trivially_copyable_v<T>);
-    std::vector<std::byte> got = gatherBytes(std::as_bytes(send));
-    std::vector<T> out(got.size() / sizeof(T));
-    if (!out.empty()) std::memcpy(out.data(), got.data(), out.size() * sizeof(T));
-    return out;
+    return fromBytes<T>(gatherBytes(std::as_bytes(send)));
   }
   // Every rank's records on every rank, in rank order (counts may differ between ranks).
   template <class T>
   std::vector<T> allGather(std::span<const T> send) const {
     static_assert(std::is_trivially_copyable_v<T>);
-    std::vector<std::byte> got = allGatherBytes(std::as_bytes(send));
-    std::vector<T> out(got.size() / sizeof(T));
-    if (!out.empty()) std::memcpy(out.data(), got.data(), out.size() * sizeof(T));
-    return out;
+    return fromBytes<T>(allGatherBytes(std::as_bytes(send)));
   }
   void barrier() const;
   // Ends every rank of the run (MPI_Abort): for a failure on one rank that the others, waiting in
@@ -75,6 +66,12 @@ class RankComm {
   uint64_t bytesSent() const { return bytes_; }
 
  private:
+  template <class T>
+  static std::vector<T> fromBytes(const std::vector<std::byte> &got) {
+    std::vector<T> out(got.size() / sizeof(T));
+    if (!out.empty()) std::memcpy(out.data(), got.data(), out.size() * sizeof(T));
+    return out;
+  }
   std::vector<std::byte> exchangeBytes(int to, std::span<const std::byte> send, int from, int tag) const;
   std::vector<std::byte> gatherBytes(std::span<const std::byte> send) const;
   std::vector<std::byte> allGatherBytes(std::span<const std::byte> send) const;

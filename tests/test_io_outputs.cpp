@@ -255,6 +255,48 @@ TEST(PngFrame, ColourByLabelAndWriteRead) {
   EXPECT_NE(rgb(12, 25), (std::array<int, 3>{0, 0, 0}));
 }
 
+// A distributed run's frame: each rank draws its grains as a layer of the columns they reach, and
+// the layers drawn over each other in rank order give the frame that draws the same grains in the
+// same order at once, to the float rounding of the composition (at most 1 of 255 per channel).
+TEST(PngFrame, LayersDrawnOverEachOtherAreOneDrawing) {
+  Scene scene = smallDryScene();
+  scene.grains.count = 140;
+  scene.grains.band_height = 2e-3;
+  Grains g = generateGrains(scene);
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    g.label[i] = static_cast<int32_t>(i % 3);
+    g.radius[i] *= 1.6;  // discs of different colours overlap, also across the split: the order shows
+  }
+  const int width = 120;
+  std::vector<uint32_t> left, right;
+  for (uint32_t i = 0; i < g.size(); ++i) (g.x[i].x < 0.5 * scene.cell.width ? left : right).push_back(i);
+  ASSERT_FALSE(left.empty());
+  ASSERT_FALSE(right.empty());
+  for (ColourBy by : {ColourBy::None, ColourBy::Label, ColourBy::Velocity}) {
+    const double vmax = largestSpeed(g, g.size());
+    FrameLayer frame = emptyLayer(scene.cell, width);
+    const FrameLayer a = renderLayer(g, left, scene.cell, width, by, vmax), b = renderLayer(g, right, scene.cell, width, by, vmax);
+    EXPECT_LT(a.x1 - a.x0, 0.6 * width);  // a strip's layer holds about its strip's columns
+    EXPECT_LT(b.x1 - b.x0, 0.6 * width);
+    drawOver(frame, a);
+    drawOver(frame, b);
+    const Image layered = onWhite(frame);
+    std::vector<uint32_t> order = left;
+    order.insert(order.end(), right.begin(), right.end());
+    Grains in_order = g;
+    in_order.permute(order);
+    const Image once = renderGrains(in_order, scene.cell, width, by);
+    ASSERT_EQ(layered.rgb.size(), once.rgb.size());
+    int worst = 0, dark = 0;
+    for (std::size_t k = 0; k < once.rgb.size(); ++k) {
+      worst = std::max(worst, std::abs(int(layered.rgb[k]) - int(once.rgb[k])));
+      dark += once.rgb[k] < 128;
+    }
+    EXPECT_LE(worst, 1) << "colour mode " << static_cast<int>(by);
+    EXPECT_GT(dark, 100);  // grains were drawn
+  }
+}
+
 TEST(OutputPlan, WholeStepsAndExtraTimes) {
   Scene s;
   s.time.h = 1e-5;

@@ -13,6 +13,7 @@
 #include "io/scene_file.hpp"
 #include "parallel/distributed_world.hpp"
 #include "io/run_dir.hpp"
+#include "io/png_frame.hpp"
 #include "io/snapshot.hpp"
 #include "tools/driver/distributed_run.hpp"
 #include "tools/driver/initial_grains.hpp"
@@ -246,12 +247,15 @@ TEST(Distributed, ResumeOnTheSameRanksIsBitIdentical) {
   }
 }
 
-// Snapshots without a gather: on more than one rank every rank writes its own grains as a part and
-// rank 0 the index over them; read back, every snapshot holds each grain id exactly once, inside the cell.
-TEST(Distributed, SnapshotsHoldEveryGrainOnceFromTheRanksParts) {
+// Snapshots and frames without a gather: on more than one rank every rank writes its own grains as a
+// part and rank 0 the index over them; read back, every snapshot holds each grain id exactly once,
+// inside the cell. Every rank draws its grains as a layer, and rank 0 the layers into the frame.
+TEST(Distributed, SnapshotsAndFramesComeFromTheRanksParts) {
   RankComm comm;
   Case c = smallCase(true);
   c.scene.output.snapshot_interval = 10 * c.scene.time.h;
+  c.scene.output.frame_interval = 10 * c.scene.time.h;
+  c.scene.output.colour_by = ColourBy::None;
   c.scene.time.end = 30 * c.scene.time.h;
   const auto dir = std::filesystem::temp_directory_path() /
                    ("gasgrain-mpi-snapshots-" + std::to_string(static_cast<long>(comm.max(static_cast<double>(::getpid())))));
@@ -273,6 +277,16 @@ TEST(Distributed, SnapshotsHoldEveryGrainOnceFromTheRanksParts) {
     }
     EXPECT_EQ(snapshots, 4);  // t = 0, 10, 20, 30 h
     EXPECT_TRUE(ok) << "a grain outside the cell";
+    // The first frame, drawn by the ranks in layers, is the one-process drawing of the same grains:
+    // black discs, so the order shows only in the rounding (1 of 255).
+    const World one = makeWorld(c.scene, c.grains);
+    const Image expected = renderGrains(one.grains, c.scene.cell, c.scene.output.frame_width, ColourBy::None);
+    const Image frame = readPng(dir / "frames" / "frame_000000.png");
+    ASSERT_EQ(frame.rgb.size(), expected.rgb.size());
+    int worst = 0;
+    for (std::size_t k = 0; k < frame.rgb.size(); ++k) worst = std::max(worst, std::abs(int(frame.rgb[k]) - int(expected.rgb[k])));
+    EXPECT_LE(worst, 1);
+    EXPECT_TRUE(std::filesystem::exists(dir / "frames" / "frame_000003.png"));
     std::filesystem::remove_all(dir);
   }
   EXPECT_TRUE(everywhere(comm, !::testing::Test::HasFailure()));

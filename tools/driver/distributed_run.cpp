@@ -3,6 +3,7 @@
 #include <chrono>
 #include <fmt/format.h>
 #include <memory>
+#include <numeric>
 #include <optional>
 #include <ostream>
 #include <vector>
@@ -94,26 +95,14 @@ class RankZeroOutputs {
     snapshot_step_ = snap ? s : snapshot_step_;
     frame_step_ = frame ? s : frame_step_;
     if (snap && dw_.comm.size() > 1) writeSnapshotParts(s);
-    const bool gathered_snap = snap && dw_.comm.size() == 1;
-    if (!gathered_snap && !frame) return;
-    Grains all = gatherGrains(dw_);
+    if (frame && dw_.comm.size() > 1) writeFrameLayers(s);
+    if (dw_.comm.size() > 1 || (!snap && !frame)) return;
+    // One rank: the one-process outputs of its world.
     if (!root_) return;
-    World view;
-    view.scene = dw_.w.scene;
-    view.t = dw_.w.t;
-    view.step = s;
-    view.grains = std::move(all);
-    view.gas = std::move(dw_.w.gas);
-    struct GiveBack {
-      World &from;
-      DistributedWorld &to;
-      ~GiveBack() { to.w.gas = std::move(from.gas); }
-    } give_back{view, dw_};
-    if (gathered_snap && st_.snapshot_step != s) recordSnapshot(writeSnapshot(paths_.snapshots(), nextSnapshot(), view));
+    if (snap && st_.snapshot_step != s) recordSnapshot(writeSnapshot(paths_.snapshots(), nextSnapshot(), dw_.w));
     if (frame && st_.frame_step != s) {
-      // Frames still gather every grain on rank 0 (the renderer needs them all in one place).
-      writePng(paths_.frame(st_.frames++), renderGrains(view.grains, view.scene.cell, view.scene.output.frame_width,
-                                                         view.scene.output.colour_by));
+      writePng(paths_.frame(st_.frames++), renderGrains(dw_.w.grains, dw_.w.scene.cell, dw_.w.scene.output.frame_width,
+                                                         dw_.w.scene.output.colour_by));
       st_.frame_step = s;
     }
   }
@@ -127,6 +116,40 @@ class RankZeroOutputs {
     st_.snapshots.push_back(std::move(rec));
     writeSnapshotSeries(paths_.snapshots(), st_.snapshots);
     st_.snapshot_step = dw_.w.step;
+  }
+
+  // Collective: no grain travels; every rank draws its own grains (in id order) as a layer of the
+  // columns they reach, and rank 0 draws the layers over each other in rank order.
+  void writeFrameLayers(int64_t s) {
+    const bool due = dw_.comm.max(root_ && st_.frame_step != s ? 1.0 : 0.0) > 0;
+    if (!due) return;
+    const Grains &g = dw_.w.grains;
+    const OutputSettings &o = dw_.w.scene.output;
+    std::vector<uint32_t> order(dw_.n_owned);
+    std::iota(order.begin(), order.end(), 0u);
+    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return g.id[a] < g.id[b]; });
+    const double vmax = dw_.comm.max(largestSpeed(g, dw_.n_owned));
+    const FrameLayer mine = renderLayer(g, order, dw_.w.scene.cell, o.frame_width, o.colour_by, vmax);
+    std::vector<float> packed = {static_cast<float>(mine.x0), static_cast<float>(mine.x1)};
+    packed.insert(packed.end(), mine.c.begin(), mine.c.end());
+    packed.insert(packed.end(), mine.t.begin(), mine.t.end());
+    const std::vector<float> all = dw_.comm.gather<float>(packed);
+    if (!root_) return;
+    FrameLayer frame = emptyLayer(dw_.w.scene.cell, o.frame_width);
+    for (std::size_t at = 0; at < all.size();) {
+      FrameLayer L;
+      L.width = frame.width;
+      L.height = frame.height;
+      L.x0 = static_cast<int>(all[at]);
+      L.x1 = static_cast<int>(all[at + 1]);
+      const std::size_t px = static_cast<std::size_t>(L.x1 - L.x0) * L.height;
+      L.c.assign(all.begin() + static_cast<std::ptrdiff_t>(at + 2), all.begin() + static_cast<std::ptrdiff_t>(at + 2 + 3 * px));
+      L.t.assign(all.begin() + static_cast<std::ptrdiff_t>(at + 2 + 3 * px), all.begin() + static_cast<std::ptrdiff_t>(at + 2 + 4 * px));
+      drawOver(frame, L);
+      at += 2 + 4 * px;
+    }
+    writePng(paths_.frame(st_.frames++), onWhite(frame));
+    st_.frame_step = s;
   }
 
   // Collective: no grain travels; every rank writes its part, rank 0 the index over them. Only rank

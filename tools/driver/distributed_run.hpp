@@ -1,9 +1,10 @@
 #pragma once
 // `mpirun -np N gasgrain run SCENE --out DIR` (N > 1): the run loop of a distributed run. Every rank
 // steps its share (parallel/distributed_world.hpp); rank 0 writes the same outputs as a one-process
-// run (scene.toml, series.csv, frames from the gathered grains) and the progress and summary lines.
-// Snapshots: every rank writes its own grains as a part, rank 0 the snapshot file that maps them
-// (io/snapshot.hpp), so no snapshot gathers the grains.
+// run (scene.toml, series.csv) and the progress and summary lines. No output gathers the grains:
+// for a snapshot every rank writes its own grains as a part and rank 0 the file that maps them
+// (io/snapshot.hpp); for a frame every rank draws its grains as a layer of the columns they reach
+// and rank 0 lays the layers over each other (io/png_frame.hpp).
 //
 // Checkpoints: every rank writes its own state, DIR/checkpoints/rank-R.bin (the one-process format
 // of io/checkpoint.hpp, of the rank's World with its ghosts, the previous one kept as rank-R.prev),
