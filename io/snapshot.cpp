@@ -3,7 +3,6 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <numeric>
 
 #include "core/columns.hpp"
 #include "io/atomic_file.hpp"
@@ -84,9 +83,7 @@ struct GrainColumns {
 };
 
 GrainColumns columnsById(const Grains &g, std::size_t n) {
-  std::vector<uint32_t> order(n);
-  std::iota(order.begin(), order.end(), 0u);
-  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return g.id[a] < g.id[b]; });
+  const std::vector<uint32_t> order = orderByKey(std::span<const uint32_t>(g.id).first(n));
   GrainColumns c;
   for (auto *v : {&c.x, &c.y, &c.vx, &c.vy, &c.r}) v->resize(n);
   c.id.resize(n);

@@ -3,11 +3,11 @@
 #include <chrono>
 #include <fmt/format.h>
 #include <memory>
-#include <numeric>
 #include <optional>
 #include <ostream>
 #include <vector>
 
+#include "core/columns.hpp"
 #include "io/atomic_file.hpp"
 #include "io/checkpoint.hpp"
 #include "io/json.hpp"
@@ -125,9 +125,7 @@ class RankZeroOutputs {
     if (!due) return;
     const Grains &g = dw_.w.grains;
     const OutputSettings &o = dw_.w.scene.output;
-    std::vector<uint32_t> order(dw_.n_owned);
-    std::iota(order.begin(), order.end(), 0u);
-    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return g.id[a] < g.id[b]; });
+    const std::vector<uint32_t> order = orderByKey(std::span<const uint32_t>(g.id).first(dw_.n_owned));
     const double vmax = dw_.comm.max(largestSpeed(g, dw_.n_owned));
     const FrameLayer mine = renderLayer(g, order, dw_.w.scene.cell, o.frame_width, o.colour_by, vmax);
     std::vector<float> packed = {static_cast<float>(mine.x0), static_cast<float>(mine.x1)};
