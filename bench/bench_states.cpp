@@ -16,10 +16,17 @@
 // apgd and newton), rows; of the last step: contact_error_max (m/s) and contact_error_max_gh (in
 // units of g h = gravity x time step) over its rows at v^{n+1} (docs/MODEL.md §6.4); converged
 // (1: every timed step's solve stopped on its rule, 0: one hit contacts.max_sweeps); grains, t_ms
-// (the state's time) and state_id (low 32 bits of the state's hash).
+// (the state's time) and state_id (low 32 bits of the state's hash). Of the first timed step, the
+// same for every solver: velocity_error_max (m/s) and velocity_error_max_gh, the largest grain
+// velocity's distance from the reference's, the state's next step solved to rounding by the Newton
+// solver (bench/reference_step.hpp, once per state and process, untimed: ~12 s on heap-156k), with
+// GASGRAIN_BENCH_SET's physics: the error against a tight reference that solvers are compared at.
+// GASGRAIN_BENCH_STATE_REFERENCE=0 leaves it out (repeated timings of settings already compared).
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <iostream>
 #include <map>
@@ -27,9 +34,11 @@
 #include <mutex>
 #include <stdexcept>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "bench/bench_common.hpp"
+#include "bench/reference_step.hpp"
 #include "core/solver_list.hpp"
 #include "io/checkpoint.hpp"
 #include "io/scene_file.hpp"
@@ -80,6 +89,29 @@ const Checkpoint &storedState(const HardState &s) {
   throw std::runtime_error(failures[s.name]);
 }
 
+// The reference velocities of the state's next step by grain id, made once per process.
+const std::unordered_map<uint32_t, Vec2> &referenceVelocities(const HardState &s) {
+  static std::map<std::string, std::unordered_map<uint32_t, Vec2>> refs;
+  static std::mutex m;
+  std::lock_guard lock(m);
+  if (auto it = refs.find(s.name); it != refs.end()) return it->second;
+  const bench::ReferenceStep r = bench::referenceStep(s, bench::benchOverrides());
+  if (!r.converged) std::cerr << fmt::format("gasgrain_bench: state {}: the reference Newton solve stopped on its cap\n", s.name);
+  std::unordered_map<uint32_t, Vec2> v;
+  for (std::size_t k = 0; k < r.id.size(); ++k) v.emplace(r.id[k], r.v_ref[k]);
+  return refs[s.name] = std::move(v);
+}
+
+// The largest |v_i - v_ref(id_i)| over the grains (m/s).
+double velocityError(const World &w, const std::unordered_map<uint32_t, Vec2> &ref) {
+  double e = 0;
+  for (std::size_t i = 0; i < w.grains.size(); ++i) {
+    const Vec2 d = w.grains.v[i] - ref.at(w.grains.id[i]);
+    e = std::max(e, std::sqrt(dot(d, d)));
+  }
+  return e;
+}
+
 // The state's own scene, then GASGRAIN_BENCH_SET, then the solver; the overrides are validated
 // together, after the last one, so the solver may differ in what it takes from the stored one.
 Scene solverScene(const HardState &s, const Checkpoint &c, const ContactSolverInfo &solver) {
@@ -92,9 +124,11 @@ Scene solverScene(const HardState &s, const Checkpoint &c, const ContactSolverIn
 
 void BM_StateSolve(benchmark::State &state, const HardState *hs, const ContactSolverInfo *solver) {
   const Checkpoint *stored = nullptr;
+  const std::unordered_map<uint32_t, Vec2> *v_ref = nullptr;
   World w;
   try {
     stored = &storedState(*hs);
+    if (bench::envOr("GASGRAIN_BENCH_STATE_REFERENCE", "1") != "0") v_ref = &referenceVelocities(*hs);
     const Scene scene = solverScene(*hs, *stored, *solver);
     w = makeWorld(scene, Grains{});
     if (const std::string why = stateMismatch(w, *stored); !why.empty())
@@ -110,9 +144,11 @@ void BM_StateSolve(benchmark::State &state, const HardState *hs, const ContactSo
   Workers workers(kWorkers);
   double solve = 0, sweeps = 0, rows = 0;
   bool converged = true;
+  double v_error = -1;
   Stopwatch sw;
   for (auto _ : state) {
     sw.time(state, [&] { step(w); });
+    if (v_ref && v_error < 0) v_error = velocityError(w, *v_ref);
     const StepProfile &p = w.profile;
     solve += p.seconds[static_cast<int>(Stage::SolveContacts)];
     sweeps += p.sweeps;
@@ -128,6 +164,10 @@ void BM_StateSolve(benchmark::State &state, const HardState *hs, const ContactSo
   state.counters["rows"] = rows / n;
   state.counters["contact_error_max"] = e.max_abs;
   if (gh > 0) state.counters["contact_error_max_gh"] = e.max_abs / gh;
+  if (v_ref) {
+    state.counters["velocity_error_max"] = v_error;
+    if (gh > 0) state.counters["velocity_error_max_gh"] = v_error / gh;
+  }
   state.counters["converged"] = converged ? 1 : 0;
   state.counters["grains"] = static_cast<double>(w.grains.size());
   state.counters["t_ms"] = 1e3 * stored->t;

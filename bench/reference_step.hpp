@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <stdexcept>
+#include <string>
 #include <unordered_map>
 #include <vector>
 
@@ -24,6 +25,7 @@ struct ReferenceStep {
                                  // for the same pair of grains, by id; 0 for a new pair) (N s)
   std::vector<Vec2> v_free, v_ref;  // before the contact impulses, and the reference's (m/s)
   std::vector<double> inv_m;        // (1/kg)
+  std::vector<uint32_t> id;         // the grains' ids, in the order of v_free and v_ref
   double gh = 0;                    // g h (m/s)
   bool converged = true;            // false: the Newton solve stopped on its cap (its best iterate)
 };
@@ -34,13 +36,16 @@ inline uint64_t grainPairKey(uint32_t id_i, int32_t j, const std::vector<uint32_
   return (uint64_t{id_i} << 32) | b;
 }
 
-inline ReferenceStep referenceStep(const HardState &hs) {
+// `overrides` (e.g. GASGRAIN_BENCH_SET's) come before the reference's own contact settings, which
+// therefore win: a scene knob of the physics applies to the reference, a stopping rule does not.
+inline ReferenceStep referenceStep(const HardState &hs, std::vector<std::string> overrides = {}) {
   const StoredHardState st = storedHardState(hs, hardStatesDir());
   if (!st.stored) throw std::runtime_error(fmt::format("state {} is not stored: `gasgrain state make {}`", hs.name, hs.name));
   const Checkpoint c = readCheckpoint(st.file);
-  const Scene scene = parseScene(c.scene_toml, "stored state " + hs.name,
-                                 {"contacts.solver=newton", "contacts.tolerance=1e-13", "contacts.max_sweeps=10000",
-                                  "contacts.adaptive_relaxation=false", "contacts.active_set=false"});
+  for (const char *o : {"contacts.solver=newton", "contacts.stop_rule=impulse-change", "contacts.tolerance=1e-13",
+                        "contacts.max_sweeps=10000", "contacts.adaptive_relaxation=false", "contacts.active_set=false"})
+    overrides.emplace_back(o);
+  const Scene scene = parseScene(c.scene_toml, "stored state " + hs.name, overrides);
   World w = makeWorld(scene, Grains{});
   restoreState(w, c);
   std::unordered_map<uint64_t, double> warm;  // the state's warm start by grain ids
@@ -53,6 +58,7 @@ inline ReferenceStep referenceStep(const HardState &hs) {
   r.rows = w.contacts.rows;
   r.v_ref = w.grains.v;
   r.inv_m = w.grains.inv_mass;
+  r.id = w.grains.id;
   r.gh = gravityStepVelocity(w.scene);
   r.v_free = r.v_ref;  // v_free = v_ref - M^-1 J^T p_ref, row by row in row order
   r.warm.reserve(r.rows.size());

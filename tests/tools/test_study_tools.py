@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Checks of the study tools' arithmetic on inputs made here with known answers:
 tools/ensemble-accuracy (deviations in ensemble spreads, their noise, the cheapest setting within one
-spread) and tools/strip-balance (grains and rows per strip)."""
+spread), tools/strip-balance (grains and rows per strip) and tools/state-study's report (the growth
+exponent with height, the error columns, the cost-error figure)."""
 import json
 import os
 import subprocess
@@ -96,6 +97,31 @@ class StripBalance(unittest.TestCase):
             self.assertAlmostEqual(row["grain_imbalance"], 34 / 22, places=12)
             self.assertAlmostEqual(row["row_imbalance"], 2.0, places=12)
             self.assertAlmostEqual(row["rows_per_rank"], 1.0, places=12)
+
+
+def bench_entry(state, solver, sweeps, v_err, c_err=0.01, converged=1):
+    return {"name": f"BM_StateSolve/{state}/{solver}/iterations:3/process_time/manual_time", "step_ms": 2.0 * sweeps,
+            "sweeps": sweeps, "contact_error_max_gh": c_err, "velocity_error_max_gh": v_err, "converged": converged}
+
+
+class StateStudy(unittest.TestCase):
+    def test_growth_exponents_and_errors_of_made_up_results(self):
+        with tempfile.TemporaryDirectory() as out:
+            # sweeps = 3 layers^2 for gs and 4 layers^0.25 for newton; gs capped on the tallest pile
+            entries = []
+            for layers in (100, 200, 400):
+                entries.append(bench_entry(f"pile-{layers}", "gs", 3.0 * layers ** 2, 0.5, converged=int(layers < 400)))
+                entries.append(bench_entry(f"pile-{layers}", "newton", 4.0 * layers ** 0.25, 0.0))
+            with open(os.path.join(out, "states-1e-6.json"), "w") as f:
+                json.dump({"benchmarks": entries}, f)
+            r = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "state-study"), "--states",
+                                "pile-100,pile-200,pile-400", "--solvers", "gs,newton", "--errors", "1e-6", "--out", out,
+                                "--report-only", "--plot", os.path.join(out, "curves.png")],
+                               check=True, capture_output=True, text=True)
+            self.assertIn("| gs | >= 2.00 |", r.stdout)  # a capped pile makes it a lower bound
+            self.assertIn("| newton | 0.25 |", r.stdout)
+            self.assertIn("| pile-400 | gs | 960000.00 | 480000.0 | 0.01 | 0.5 | no |", r.stdout)
+            self.assertGreater(os.path.getsize(os.path.join(out, "curves.png")), 1000)
 
 
 if __name__ == "__main__":
