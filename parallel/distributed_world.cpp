@@ -245,8 +245,6 @@ void checkDistributable(const Scene &s, int ranks) {
     throw SceneError("contacts.solver", std::string(info.name),
                      "a distributed run takes the Gauss-Seidel solvers (sequential, coloured, banded, strip), which it "
                      "runs as the coloured sweep on each rank");
-  if (s.contacts.enabled && s.contacts.active_set)
-    throw SceneError("contacts.active_set", "true", "is not available in a distributed run");
   if (s.grains.source == GrainSource::Rain)
     throw SceneError("grains.source", "rain", "is not available in a distributed run");
   const double reach = s.grains.d_max * (1.0 + s.contacts.margin);

@@ -161,6 +161,21 @@ TEST(Distributed, SameStateForTheSameRanksWhateverTheWorkers) {
   }
 }
 
+// contacts.active_set (on in the full-size flip scenes) is a speed knob of the one-process sweep: a
+// distributed run takes such a scene and its ranks sweep every row, so the state is the same bits as
+// without it.
+TEST(Distributed, TheActiveSetIsOffOnTheRanks) {
+  RankComm comm;
+  const Case plain = smallCase(true);
+  Case with = plain;
+  with.scene.contacts.active_set = true;
+  ASSERT_NO_THROW(checkDistributable(with.scene, comm.size()));
+  const uint64_t a = hashAfter(plain, comm, 30, 1), b = hashAfter(with, comm, 30, 1);
+  if (comm.rank() == 0) {
+    EXPECT_EQ(a, b);
+  }
+}
+
 // On one rank the distributed step is the one-process step with the coloured sweep: it must give
 // the engine's bits. On more ranks the sweep order differs; the state then agrees to the solver's
 // tolerance: mean_vy within 1 % after a fall with collisions and gas (the contact tolerance 1e-4

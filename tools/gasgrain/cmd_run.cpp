@@ -292,6 +292,9 @@ int distributedRunCommand(const RunArgs &a, const RankComm &comm) {
       std::cerr << fmt::format("gasgrain run: error{}: {}\n", root ? "" : fmt::format(" (rank {})", comm.rank()), message);
     return rc;
   }
+  // A speed knob of the one-process sweep: the ranks' sweeps visit every row (the same fixed point).
+  if (root && !a.quiet && scene.contacts.enabled && scene.contacts.active_set)
+    std::cerr << "gasgrain run: note: contacts.active_set is off on the ranks (a distributed run sweeps every row)\n";
   if (root && !a.quiet && !resume)
     std::cerr << fmt::format("gasgrain: scene '{}': {} grains, {}; to t = {} s with h = {} s on {} MPI ranks of {} TBB "
                              "workers (strips {:.4g} mm wide), outputs in {}\n",
