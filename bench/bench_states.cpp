@@ -19,8 +19,9 @@
 // (the state's time) and state_id (low 32 bits of the state's hash). Of the first timed step, the
 // same for every solver: velocity_error_max (m/s) and velocity_error_max_gh, the largest grain
 // velocity's distance from the reference's, the state's next step solved to rounding by the Newton
-// solver (bench/reference_step.hpp, once per state and process, untimed: ~12 s on heap-156k), with
-// GASGRAIN_BENCH_SET's physics: the error against a tight reference that solvers are compared at.
+// solver (bench/reference_step.hpp, once per state and process, untimed: ~20 s on heap-156k, ~90 s
+// on flow-160k), with GASGRAIN_BENCH_SET's physics: the error against a tight reference that solvers
+// are compared at.
 // GASGRAIN_BENCH_STATE_REFERENCE=0 leaves it out (repeated timings of settings already compared).
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
