@@ -26,8 +26,6 @@
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 
-#include <algorithm>
-#include <cmath>
 #include <cstdlib>
 #include <iostream>
 #include <map>
@@ -103,14 +101,12 @@ const std::unordered_map<uint32_t, Vec2> &referenceVelocities(const HardState &s
   return refs[s.name] = std::move(v);
 }
 
-// The largest |v_i - v_ref(id_i)| over the grains (m/s).
+// The largest |v_i - v_ref(id_i)| over the grains (m/s): the reference put in the world's grain
+// order (a step may reorder the grains, so the two worlds' orders can differ).
 double velocityError(const World &w, const std::unordered_map<uint32_t, Vec2> &ref) {
-  double e = 0;
-  for (std::size_t i = 0; i < w.grains.size(); ++i) {
-    const Vec2 d = w.grains.v[i] - ref.at(w.grains.id[i]);
-    e = std::max(e, std::sqrt(dot(d, d)));
-  }
-  return e;
+  std::vector<Vec2> aligned(w.grains.size());
+  for (std::size_t i = 0; i < aligned.size(); ++i) aligned[i] = ref.at(w.grains.id[i]);
+  return bench::maxVelocityError(w.grains.v, aligned);
 }
 
 // The state's own scene, then GASGRAIN_BENCH_SET, then the solver; the overrides are validated

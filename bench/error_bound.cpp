@@ -55,12 +55,6 @@ Problem makeProblem(const HardState &hs) {
   return pb;
 }
 
-double maxVelocityError(const std::vector<Vec2> &v, const std::vector<Vec2> &ref) {
-  double e = 0;
-  for (std::size_t i = 0; i < v.size(); ++i) e = std::max(e, std::hypot(v[i].x - ref[i].x, v[i].y - ref[i].y));
-  return e;
-}
-
 }  // namespace
 
 int main(int argc, char **argv) {
@@ -133,7 +127,7 @@ int main(int argc, char **argv) {
       std::vector<Vec2> v = pb.v_free;
       for (const ContactRow &r : rows) applyImpulse(r, v.data(), pb.inv_m.data());
       std::cout << fmt::format("  w = {}: from the warm start, contact error {:.3g} g h, velocity error {:.3g} g h\n",
-                               omega, contactError(rows, v).max_abs / gh, maxVelocityError(v, pb.v_ref) / gh);
+                               omega, contactError(rows, v).max_abs / gh, bench::maxVelocityError(v, pb.v_ref) / gh);
       std::size_t next = 0;
       int sweep = 0;
       for (sweep = 1; sweep <= max_sweeps && next < errors.size(); ++sweep) {
@@ -141,7 +135,7 @@ int main(int argc, char **argv) {
         if (sweep % every) continue;
         const double e = contactError(rows, v).max_abs / gh;
         for (; next < errors.size() && e <= errors[next]; ++next) {
-          const double ve = maxVelocityError(v, pb.v_ref) / gh;
+          const double ve = bench::maxVelocityError(v, pb.v_ref) / gh;
           std::cout << fmt::format("    contact error <= {:<6g} g h at sweep {:>5}: {:.3g} g h; velocity error {:.3g} g h, "
                                    "{:.1f}x the contact error\n",
                                    errors[next], sweep, e, ve, ve / e);

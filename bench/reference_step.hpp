@@ -4,7 +4,10 @@
 // measures on the same problem (gasgrain_siconos, gasgrain_error_bound).
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <unordered_map>
@@ -29,6 +32,13 @@ struct ReferenceStep {
   double gh = 0;                    // g h (m/s)
   bool converged = true;            // false: the Newton solve stopped on its cap (its best iterate)
 };
+
+// The largest |v_i - ref_i| over the grains, the two in the same order (m/s).
+inline double maxVelocityError(std::span<const Vec2> v, std::span<const Vec2> ref) {
+  double e = 0;
+  for (std::size_t i = 0; i < v.size(); ++i) e = std::max(e, std::hypot(v[i].x - ref[i].x, v[i].y - ref[i].y));
+  return e;
+}
 
 // A row's grains by identity (ids survive the reordering of the step); a wall by its code.
 inline uint64_t grainPairKey(uint32_t id_i, int32_t j, const std::vector<uint32_t> &ids) {

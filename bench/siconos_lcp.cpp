@@ -136,10 +136,7 @@ void measure(const Problem &pb, const std::vector<double> &p, Point &pt) {
   std::vector<Vec2> v = pb.v_free;
   applyImpulses(rows, p, pb.inv_m, v);
   pt.error_gh = contactError(rows, v).max_abs / pb.gh;
-  double dv = 0;
-  for (std::size_t g = 0; g < v.size(); ++g)
-    dv = std::max(dv, std::hypot(v[g].x - pb.v_ref[g].x, v[g].y - pb.v_ref[g].y));
-  pt.velocity_error_gh = dv / pb.gh;
+  pt.velocity_error_gh = bench::maxVelocityError(v, pb.v_ref) / pb.gh;
 }
 
 struct SiconosSolver {
